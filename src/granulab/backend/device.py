@@ -1,0 +1,137 @@
+"""Device selection and the array namespace (DESIGN.md §1).
+
+Three targets share one source:
+
+* ``cpu``     -- Numba, ``prange`` over all cores, arrays are NumPy;
+* ``cuda``    -- numba-cuda kernels, arrays are CuPy (extra ``granulab[cuda]``);
+* ``cudasim`` -- numba's CUDA simulator (``NUMBA_ENABLE_CUDASIM=1`` must be set before
+  numba is imported); arrays are NumPy.  Used by the tests for CPU/GPU parity.
+"""
+from __future__ import annotations
+
+import logging
+import os
+from dataclasses import dataclass, field
+from types import ModuleType
+from typing import Any
+
+import numpy as np
+
+log = logging.getLogger(__name__)
+
+DEVICES = ("auto", "cpu", "cuda", "cudasim")
+
+
+class DeviceError(RuntimeError):
+    """The requested device cannot be used on this machine."""
+
+
+def cudasim_enabled() -> bool:
+    """True when numba's CUDA simulator is switched on for this process."""
+    return os.environ.get("NUMBA_ENABLE_CUDASIM", "0") == "1"
+
+
+def cuda_available() -> bool:
+    """True when a real CUDA device and CuPy are usable."""
+    if cudasim_enabled():
+        return False
+    try:
+        from numba import cuda
+
+        if not cuda.is_available():
+            return False
+        import cupy  # noqa: F401
+    except Exception:  # pragma: no cover - depends on the machine
+        return False
+    return True
+
+
+@dataclass
+class Backend:
+    """One execution target: its name, array module and thread count.
+
+    Attributes
+    ----------
+    name : 'cpu' | 'cuda' | 'cudasim'
+    xp : numpy or cupy module used for every state array
+    threads : CPU threads used by ``prange`` (1 for GPU targets' host side)
+    """
+
+    name: str
+    xp: ModuleType
+    threads: int = 1
+    _info: dict = field(default_factory=dict)
+
+    @property
+    def is_gpu_target(self) -> bool:
+        """True for the CUDA kernels (real or simulated)."""
+        return self.name in ("cuda", "cudasim")
+
+    def zeros(self, shape: Any, dtype: Any = np.float64):
+        return self.xp.zeros(shape, dtype=dtype)
+
+    def asarray(self, a: Any, dtype: Any = None):
+        """Host (NumPy) array -> device array (copy on GPU)."""
+        return self.xp.asarray(a, dtype=dtype)
+
+    def to_host(self, a: Any) -> np.ndarray:
+        """Device array -> NumPy array (copy from GPU; no copy on CPU)."""
+        if self.name == "cuda":
+            return a.get()
+        return np.asarray(a)
+
+    def synchronize(self) -> None:
+        if self.name == "cuda":
+            import cupy
+
+            cupy.cuda.get_current_stream().synchronize()
+
+    def describe(self) -> dict:
+        """Machine-readable description for logs and benchmark JSON."""
+        d = {"device": self.name, "threads": self.threads}
+        d.update(self._info)
+        return d
+
+
+_BACKENDS: dict[str, Backend] = {}
+
+
+def get_backend(device: str = "auto", threads: int | None = None) -> Backend:
+    """Return the backend for ``device`` ('auto' | 'cpu' | 'cuda' | 'cudasim').
+
+    'auto' picks 'cuda' when a GPU and CuPy are present, else 'cpu' (or 'cudasim'
+    when the simulator is switched on for this process).
+    """
+    if device not in DEVICES:
+        raise DeviceError(f"unknown device {device!r}; allowed: {', '.join(DEVICES)}")
+    if device == "auto":
+        device = "cudasim" if cudasim_enabled() else ("cuda" if cuda_available() else "cpu")
+    if device == "cudasim" and not cudasim_enabled():
+        raise DeviceError(
+            "device 'cudasim' needs NUMBA_ENABLE_CUDASIM=1 in the environment before start-up"
+        )
+    if device == "cuda" and not cuda_available():
+        raise DeviceError(
+            "device 'cuda' requested but no CUDA GPU with CuPy is usable here "
+            "(install granulab[cuda] on a machine with an NVIDIA driver), or use --device cpu"
+        )
+    key = f"{device}:{threads}"
+    if key in _BACKENDS:
+        return _BACKENDS[key]
+    if device == "cpu":
+        import numba
+
+        n = threads or numba.config.NUMBA_NUM_THREADS
+        numba.set_num_threads(int(n))
+        be = Backend("cpu", np, int(n))
+    elif device == "cudasim":
+        be = Backend("cudasim", np, 1)
+    else:  # pragma: no cover - needs a GPU
+        import cupy
+        from numba import cuda
+
+        dev = cuda.get_current_device()
+        be = Backend("cuda", cupy, 1, {"gpu": dev.name.decode() if isinstance(dev.name, bytes) else str(dev.name)})
+    _BACKENDS[key] = be
+    log.debug("backend %s", be.describe())
+    return be
