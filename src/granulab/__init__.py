@@ -7,5 +7,14 @@ from __future__ import annotations
 __version__ = "0.1.0"
 
 from .backend import get_backend  # noqa: E402
+from .config import Case, load_case  # noqa: E402
 
-__all__ = ["__version__", "get_backend"]
+__all__ = ["__version__", "Case", "get_backend", "load_case"]
+
+
+def __getattr__(name):  # lazy: importing granulab stays cheap
+    if name == "Simulation":
+        from .simulation import Simulation
+
+        return Simulation
+    raise AttributeError(name)

@@ -115,6 +115,9 @@ def get_backend(device: str = "auto", threads: int | None = None) -> Backend:
             "device 'cuda' requested but no CUDA GPU with CuPy is usable here "
             "(install granulab[cuda] on a machine with an NVIDIA driver), or use --device cpu"
         )
+    if device == "cpu" and cudasim_enabled():
+        raise DeviceError("device 'cpu' is unavailable while NUMBA_ENABLE_CUDASIM=1 "
+                          "(the CUDA simulator process runs every kernel as Python)")
     key = f"{device}:{threads}"
     if key in _BACKENDS:
         return _BACKENDS[key]

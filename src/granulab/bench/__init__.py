@@ -1,0 +1,1 @@
+"""Performance benchmarks: granulab kernels side by side with reference codes (LIGGGHTS)."""

@@ -1,0 +1,355 @@
+"""Momentum predictor, projection correction and the discrete continuity balance.
+
+Volume-averaged gas, "model A" (DESIGN.md §3; 001 eqs (1)-(2), 003 eqs (1)-(4)):
+
+    ∂(ε u)/∂t + ∇·(ε u u) = -ε ∇p/ρ + ∇·(ε ν ∇u) + ε g + (s - β u)/ρ,
+    ∂ε/∂t + ∇·(ε u) = S_m/ρ,
+
+with ε the gas fraction, β [kg/m³/s] the interphase coefficient (implicit), s [N/m³]
+the explicit momentum source (β u_p from the coupling, jets) and S_m [kg/m³/s] a mass
+source (jets).  Advection is written in the equivalent advective form
+``Σ m_f (u_f - u)`` (conservative flux minus u times the discrete continuity), which is
+stable and bounded for the upwind and TVD schemes.  In the mass fluxes, the geometric
+open fraction φ of cut cells multiplies ε (face value min(φ_P, φ_E)); the momentum
+control volumes use ε alone so that small cut cells do not limit the time step.
+
+Time stepping (fractional step, incremental pressure):
+
+    (ε' + Δt β/ρ) u* = ε' u + Δt [AB2(-adv + diff) + ε'(g - ∇p/ρ) + s/ρ],
+    u = u* - Δt ε'/(ε' + Δt β/ρ) ∇φ,        p ← p + ρ φ,
+
+where ε' is ε at the new time and φ solves ∇·(K ∇φ) = (∇·(φε u*) + ∂(φε)/∂t - S_m/ρ)/Δt
+with K = φ_f ε'_f²/(ε'_f + Δt β_f/ρ) (= ε_g with β = 0, DESIGN.md §3).
+"""
+from __future__ import annotations
+
+from granulab.backend import kernel, physics
+
+from .stencil import (FLUID, INLET, OUTLET, axis_flag, axis_size, cell_flat, clamp,
+                      component, decode_cell, decode_face, face_value, shift)
+
+
+@physics
+def predicted_velocity(eps_new, u_old, dt, explicit, beta_over_rho):
+    """u* of the model-A predictor with implicit interphase drag:
+    (ε' + Δt β/ρ) u* = ε' u + Δt·explicit (DESIGN.md §3; 001 eq (2))."""
+    return (eps_new * u_old + dt * explicit) / (eps_new + dt * beta_over_rho)
+
+
+@physics
+def projection_coefficient(open_frac, eps_new, dt, beta_over_rho):
+    """K = φ ε'² / (ε' + Δt β/ρ): pressure-equation coefficient at a face (reduces to
+    φ ε_g without drag, DESIGN.md §3)."""
+    return open_frac * eps_new * eps_new / (eps_new + dt * beta_over_rho)
+
+
+@physics
+def _closed_behind(i, j, k, d, s, flags, nx, ny, nz, px, py, pz):
+    """True when the face of cell (i,j,k) on side ``s`` along ``d`` is not a predicted
+    face (domain boundary or solid neighbour): its source then goes to the other face."""
+    n = axis_size(d, nx, ny, nz)
+    if axis_flag(d, px, py, pz) == 0:
+        idx = component(i, j, k, d) + s
+        if idx < 1 or idx > n:
+            return True
+    a, b, c = shift(i, j, k, d, s, nx, ny, nz, px, py, pz)
+    return flags[cell_flat(a, b, c, ny, nz)] != FLUID
+
+
+@kernel
+def momentum_predictor(t, vel, vel_star, hist, G, pressure, eps_old, eps_new, open_frac,
+                       beta, source, jet_momentum, mass_source, nu_eff, flags,
+                       inlet_flux, wall_vel,
+                       dims, h, dt, inv_rho, gx, gy, gz, c_new, c_old, scheme):
+    """u* and the level-0 pressure conductance G of face t (all three components)."""
+    nx = dims[0]
+    ny = dims[1]
+    nz = dims[2]
+    px = dims[3]
+    py = dims[4]
+    pz = dims[5]
+    N = (nx + 2) * (ny + 2) * (nz + 2)
+    c, i, j, k = decode_face(t, nx, ny, nz)
+    n_c = axis_size(c, nx, ny, nz)
+    per_c = axis_flag(c, px, py, pz)
+    ic = component(i, j, k, c)
+    if per_c != 0 and ic == 0:
+        return
+    P = cell_flat(i, j, k, ny, nz)
+    f = c * N + P
+    ie, je, ke = shift(i, j, k, c, 1, nx, ny, nz, px, py, pz)
+    E = cell_flat(ie, je, ke, ny, nz)
+    h_c = h[c]
+    area = h[0] * h[1] * h[2] / h_c
+    # ---- domain-boundary normal faces
+    if per_c == 0 and (ic == 0 or ic == n_c):
+        hist[f] = 0.0
+        if ic == 0:
+            ghost = P
+            inner = E
+        else:
+            ghost = E
+            inner = P
+        if flags[inner] != FLUID:
+            vel_star[f] = 0.0
+            G[f] = 0.0
+            return
+        kind = flags[ghost]
+        e_in = eps_new[inner]
+        if kind == INLET:
+            vel_star[f] = inlet_flux[f] / (open_frac[inner] * e_in)
+            G[f] = 0.0
+        elif kind == OUTLET:
+            vel_star[f] = vel[f]
+            G[f] = 2.0 * projection_coefficient(
+                open_frac[inner], e_in, dt, (beta[inner] + mass_source[inner]) * inv_rho) * area / h_c
+        else:
+            vel_star[f] = 0.0
+            G[f] = 0.0
+        return
+    if flags[P] != FLUID or flags[E] != FLUID:
+        vel_star[f] = 0.0
+        G[f] = 0.0
+        hist[f] = 0.0
+        return
+    # ---- interior face
+    u0 = vel[f]
+    adv = 0.0
+    diff = 0.0
+    for d in range(3):
+        h_d = h[d]
+        if d == c:
+            a, b, e = shift(i, j, k, c, -1, nx, ny, nz, px, py, pz)
+            Wc = cell_flat(a, b, e, ny, nz)
+            um1 = vel[c * N + Wc]
+            up1 = vel[c * N + E]
+            if per_c != 0 or ic - 2 >= 0:
+                a, b, e = shift(i, j, k, c, -2, nx, ny, nz, px, py, pz)
+                um2 = vel[c * N + cell_flat(a, b, e, ny, nz)]
+            else:
+                um2 = um1
+            if per_c != 0 or ic + 2 <= n_c:
+                a, b, e = shift(i, j, k, c, 2, nx, ny, nz, px, py, pz)
+                up2 = vel[c * N + cell_flat(a, b, e, ny, nz)]
+            else:
+                up2 = up1
+            m_p = eps_old[E] * 0.5 * (u0 + up1)
+            m_m = eps_old[P] * 0.5 * (um1 + u0)
+            if m_p >= 0.0:
+                q_p = face_value(um1, u0, up1, scheme)
+            else:
+                q_p = face_value(up2, up1, u0, scheme)
+            if m_m >= 0.0:
+                q_m = face_value(um2, um1, u0, scheme)
+            else:
+                q_m = face_value(up1, u0, um1, scheme)
+            adv += (m_p * (q_p - u0) - m_m * (q_m - u0)) / h_d
+            diff += (eps_old[E] * nu_eff[E] * (up1 - u0)
+                     - eps_old[P] * nu_eff[P] * (u0 - um1)) / (h_d * h_d)
+            continue
+        n_d = axis_size(d, nx, ny, nz)
+        per_d = axis_flag(d, px, py, pz)
+        idd = component(i, j, k, d)
+        # cells beside P and E across d (clamped: ghosts mirror the interior)
+        a, b, e = shift(i, j, k, d, 1, nx, ny, nz, px, py, pz)
+        Pp = cell_flat(a, b, e, ny, nz)
+        a, b, e = shift(ie, je, ke, d, 1, nx, ny, nz, px, py, pz)
+        Ep = cell_flat(a, b, e, ny, nz)
+        a, b, e = shift(i, j, k, d, -1, nx, ny, nz, px, py, pz)
+        Pm = cell_flat(a, b, e, ny, nz)
+        a, b, e = shift(ie, je, ke, d, -1, nx, ny, nz, px, py, pz)
+        Em = cell_flat(a, b, e, ny, nz)
+        plus_ghost = per_d == 0 and idd == n_d
+        minus_ghost = per_d == 0 and idd == 1
+        # mirrored cell indices for ε and ν at the edges
+        Ppc = P if plus_ghost else Pp
+        Epc = E if plus_ghost else Ep
+        Pmc = P if minus_ghost else Pm
+        Emc = E if minus_ghost else Em
+        eps_ep = 0.25 * (eps_old[P] + eps_old[E] + eps_old[Ppc] + eps_old[Epc])
+        eps_em = 0.25 * (eps_old[P] + eps_old[E] + eps_old[Pmc] + eps_old[Emc])
+        enu_p = 0.25 * (eps_old[P] * nu_eff[P] + eps_old[E] * nu_eff[E]
+                        + eps_old[Ppc] * nu_eff[Ppc] + eps_old[Epc] * nu_eff[Epc])
+        enu_m = 0.25 * (eps_old[P] * nu_eff[P] + eps_old[E] * nu_eff[E]
+                        + eps_old[Pmc] * nu_eff[Pmc] + eps_old[Emc] * nu_eff[Emc])
+        m_p = eps_ep * 0.5 * (vel[d * N + P] + vel[d * N + E])
+        m_m = eps_em * 0.5 * (vel[d * N + Pm] + vel[d * N + Em])
+        # + side
+        if plus_ghost:
+            wall = 0.5 * (wall_vel[c * N + Pp] + wall_vel[c * N + Ep])
+            if flags[Pp] == OUTLET and flags[Ep] == OUTLET:
+                up1 = u0
+                q_p = u0
+            else:
+                up1 = 2.0 * wall - u0
+                q_p = wall
+        else:
+            up1 = vel[c * N + Pp]
+            q_p = 0.0
+        # - side
+        if minus_ghost:
+            wall = 0.5 * (wall_vel[c * N + Pm] + wall_vel[c * N + Em])
+            if flags[Pm] == OUTLET and flags[Em] == OUTLET:
+                um1 = u0
+                q_m = u0
+            else:
+                um1 = 2.0 * wall - u0
+                q_m = wall
+        else:
+            um1 = vel[c * N + Pm]
+            q_m = 0.0
+        if not plus_ghost:
+            if m_p >= 0.0:
+                q_p = face_value(um1, u0, up1, scheme)
+            else:
+                if per_d != 0 or idd + 2 <= n_d:
+                    a, b, e = shift(i, j, k, d, 2, nx, ny, nz, px, py, pz)
+                    up2 = vel[c * N + cell_flat(a, b, e, ny, nz)]
+                else:
+                    up2 = up1
+                q_p = face_value(up2, up1, u0, scheme)
+        if not minus_ghost:
+            if m_m >= 0.0:
+                if per_d != 0 or idd - 2 >= 1:
+                    a, b, e = shift(i, j, k, d, -2, nx, ny, nz, px, py, pz)
+                    um2 = vel[c * N + cell_flat(a, b, e, ny, nz)]
+                else:
+                    um2 = um1
+                q_m = face_value(um2, um1, u0, scheme)
+            else:
+                q_m = face_value(up1, u0, um1, scheme)
+        adv += (m_p * (q_p - u0) - m_m * (q_m - u0)) / h_d
+        diff += (enu_p * (up1 - u0) - enu_m * (u0 - um1)) / (h_d * h_d)
+    # ---- sources: cell values to the face; a cell whose other face along c is not
+    # predicted gives this face its whole source (Σ_faces V s_f = Σ_cells V s)
+    w_P = 1.0 if _closed_behind(i, j, k, c, -1, flags, nx, ny, nz, px, py, pz) else 0.5
+    w_E = 1.0 if _closed_behind(ie, je, ke, c, 1, flags, nx, ny, nz, px, py, pz) else 0.5
+    beta_f = w_P * beta[P] + w_E * beta[E]
+    s_f = (w_P * (source[c * N + P] + jet_momentum[c * N + P])
+           + w_E * (source[c * N + E] + jet_momentum[c * N + E]))
+    ms_f = w_P * mass_source[P] + w_E * mass_source[E]
+    e_new = 0.5 * (eps_new[P] + eps_new[E])
+    if c == 0:
+        g_c = gx
+    elif c == 1:
+        g_c = gy
+    else:
+        g_c = gz
+    expl = -adv + diff
+    ab = c_new * expl - c_old * hist[f]
+    hist[f] = expl
+    rhs = ab + e_new * (g_c - (pressure[E] - pressure[P]) * inv_rho / h_c) + s_f * inv_rho
+    vel_star[f] = predicted_velocity(e_new, u0, dt, rhs, (beta_f + ms_f) * inv_rho)
+    phi_f = min(open_frac[P], open_frac[E])
+    G[f] = projection_coefficient(phi_f, e_new, dt, (beta_f + ms_f) * inv_rho) * area / h_c
+
+
+@physics
+def face_mass_fraction(inner_is_boundary, nb_is_fluid, phi_p, phi_n, eps_p, eps_n):
+    """Effective face fraction φ_f ε_f multiplying the face velocity in mass fluxes."""
+    if inner_is_boundary:
+        return phi_p * eps_p
+    if not nb_is_fluid:
+        return 0.0
+    return min(phi_p, phi_n) * 0.5 * (eps_p + eps_n)
+
+
+@kernel
+def velocity_correction(t, vel, vel_star, G, phi, pressure, eps_new, open_frac, flags,
+                        dims, h, dt, rho):
+    """u = u* - Δt G Δφ / (φ_f ε_f A) on faces with G > 0; p += ρ φ in the cells."""
+    nx = dims[0]
+    ny = dims[1]
+    nz = dims[2]
+    px = dims[3]
+    py = dims[4]
+    pz = dims[5]
+    N = (nx + 2) * (ny + 2) * (nz + 2)
+    c, i, j, k = decode_face(t, nx, ny, nz)
+    n_c = axis_size(c, nx, ny, nz)
+    per_c = axis_flag(c, px, py, pz)
+    ic = component(i, j, k, c)
+    if per_c != 0 and ic == 0:
+        return
+    P = cell_flat(i, j, k, ny, nz)
+    f = c * N + P
+    g = G[f]
+    if g > 0.0:
+        ie, je, ke = shift(i, j, k, c, 1, nx, ny, nz, px, py, pz)
+        E = cell_flat(ie, je, ke, ny, nz)
+        area = h[0] * h[1] * h[2] / h[c]
+        if per_c == 0 and ic == 0:
+            ef = open_frac[E] * eps_new[E]
+        elif per_c == 0 and ic == n_c:
+            ef = open_frac[P] * eps_new[P]
+        else:
+            ef = min(open_frac[P], open_frac[E]) * 0.5 * (eps_new[P] + eps_new[E])
+        vel[f] = vel_star[f] - dt * g * (phi[E] - phi[P]) / (ef * area)
+    else:
+        vel[f] = vel_star[f]
+    if c == 0 and ic >= 1 and flags[P] == FLUID:
+        pressure[P] += rho * phi[P]
+
+
+@kernel
+def continuity_balance(t, vel, eps_old, eps_new, open_frac, mass_source, flags, dims, h,
+                       dt, inv_rho, mode, out_a, out_b, out_c):
+    """Discrete gas-mass balance of interior cell t [m³/s]:
+    net = Σ_faces φ_f ε_f u·n A + V φ (ε' - ε)/Δt - V S_m/ρ.
+
+    mode 0: out_a = -net/Δt (pressure right-hand side);
+    mode 1: out_a = |net|, out_b = Σ|face fluxes| + |storage| + |source| (scale),
+            out_c = Σ_d max|u_d|/h_d (CFL rate, 1/s).
+    """
+    nx = dims[0]
+    ny = dims[1]
+    nz = dims[2]
+    px = dims[3]
+    py = dims[4]
+    pz = dims[5]
+    N = (nx + 2) * (ny + 2) * (nz + 2)
+    i, j, k = decode_cell(t, ny, nz)
+    P = cell_flat(i, j, k, ny, nz)
+    if flags[P] != FLUID:
+        out_a[P] = 0.0
+        if mode == 1:
+            out_b[P] = 0.0
+            out_c[P] = 0.0
+        return
+    vol = h[0] * h[1] * h[2]
+    net = 0.0
+    scale = 0.0
+    rate = 0.0
+    phi_p = open_frac[P]
+    e_p = eps_new[P]
+    for d in range(3):
+        area = vol / h[d]
+        n_d = axis_size(d, nx, ny, nz)
+        bnd = axis_flag(d, px, py, pz) == 0
+        idd = component(i, j, k, d)
+        a, b, c = shift(i, j, k, d, 1, nx, ny, nz, px, py, pz)
+        E = cell_flat(a, b, c, ny, nz)
+        u_p = vel[d * N + P]
+        ef = face_mass_fraction(bnd and idd == n_d, flags[E] == FLUID, phi_p,
+                                open_frac[E], e_p, eps_new[E])
+        flux = ef * u_p * area
+        net += flux
+        scale += abs(flux)
+        a, b, c = shift(i, j, k, d, -1, nx, ny, nz, px, py, pz)
+        W = cell_flat(a, b, c, ny, nz)
+        u_m = vel[d * N + W]
+        ef = face_mass_fraction(bnd and idd == 1, flags[W] == FLUID, phi_p,
+                                open_frac[W], e_p, eps_new[W])
+        flux = ef * u_m * area
+        net -= flux
+        scale += abs(flux)
+        rate += max(abs(u_p), abs(u_m)) / h[d]
+    storage = vol * phi_p * (e_p - eps_old[P]) / dt
+    src = vol * mass_source[P] * inv_rho
+    net += storage - src
+    if mode == 0:
+        out_a[P] = -net / dt
+    else:
+        out_a[P] = abs(net)
+        out_b[P] = scale + abs(storage) + abs(src)
+        out_c[P] = rate

@@ -1,0 +1,333 @@
+"""Gas-phase solver: owns the device state and advances it one fractional step.
+
+``GasSolver(model, backend).step(dt)`` never does I/O and, after construction,
+neither allocates nor copies between host and device inside the step (reductions
+return scalars).  The coupling code writes ε_g (``set_gas_fraction``), β, the
+momentum source and the scalar sources into the device arrays exposed as interior
+views (``beta``, ``momentum_source``, ``heat_source``, ``vapour_source``) or directly
+in the padded layout described in grid.py.
+"""
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from granulab.backend import Backend, get_backend
+
+from .errors import CFDDivergenceError, CFDInputError, PressureSolveError
+from .model import GasModel
+from .momentum import continuity_balance, momentum_predictor, velocity_correction
+from .pressure import PressureSolver
+from .scalars import scalar_transport
+from .stencil import FLUID, OUTLET, scheme_code
+from .turbulence import make_turbulence_model
+
+log = logging.getLogger(__name__)
+
+
+@dataclass
+class Diagnostics:
+    """Per-step numbers for the run loop.
+
+    continuity_residual : max over cells of |Σ face mass fluxes + storage - source|
+        divided by the largest per-cell sum of |fluxes| + |storage| + |source| [-]
+    pressure_iterations : CG iterations of the pressure solve
+    pressure_residual : its final relative residual ||b - A x||₂ / ||b||₂
+    max_cfl : max over cells of Σ_d max|u_d| Δt / h_d of the new velocity
+    """
+
+    step: int
+    time: float
+    dt: float
+    pressure_iterations: int
+    pressure_residual: float
+    continuity_residual: float
+    max_cfl: float
+
+
+def _dot(xp, a, b) -> float:
+    """a·b as a Python float (einsum on NumPy: avoids multithreaded-BLAS stalls)."""
+    if xp is np:
+        return float(np.einsum("i,i->", a, b))
+    return float(xp.dot(a, b))
+
+
+class GasSolver:
+    """Volume-averaged incompressible gas (model A) on a staggered grid."""
+
+    def __init__(self, model: GasModel, backend: Backend | None = None):
+        self.model = model
+        self.backend = backend or get_backend("auto")
+        be = self.backend
+        xp = be.xp
+        grid = model.grid
+        self.grid = grid
+        arr = model.arrays
+        N = grid.n_padded
+        gas = model.gas
+        self.rho = float(gas.density)
+        self.nu = float(gas.kinematic_viscosity)
+        self.dims = be.asarray(grid.dims)
+        self.h = be.asarray(grid.spacing_array)
+        self.flags = be.asarray(arr.flags)
+        self.open_fraction = be.asarray(arr.open_fraction)
+        self.inlet_flux = be.asarray(arr.inlet_flux)
+        self.wall_velocity = be.asarray(arr.wall_velocity)
+        self.mass_source = be.asarray(arr.mass_source)
+        self.jet_momentum = be.asarray(arr.jet_momentum)
+        self.temperature_bc = be.asarray(arr.temperature_bc)
+        self.humidity_bc = be.asarray(arr.humidity_bc)
+        self.jet_temperature = be.asarray(arr.jet_temperature)
+        self.jet_humidity = be.asarray(arr.jet_humidity)
+        # state
+        vel = np.zeros(3 * N)
+        for c in range(3):
+            grid.face_values(vel, c)[...] = model.initial_velocity[c]
+        self.vel = be.asarray(vel)
+        self.vel_star = xp.zeros(3 * N)
+        self.history = xp.zeros(3 * N)
+        self.conductance = xp.zeros(3 * N)
+        self.pressure = be.asarray(arr.pressure_bc.copy())
+        self.correction = xp.zeros(N)
+        self.rhs = xp.zeros(N)
+        self.eps_old = xp.ones(N)
+        self.eps_new = xp.ones(N)
+        self.beta_array = xp.zeros(N)
+        self.source = xp.zeros(3 * N)
+        self.nu_eff = xp.full(N, self.nu)
+        self.temperature = xp.full(N, float(model.initial_temperature))
+        self.humidity = xp.full(N, float(model.initial_humidity))
+        self._temperature_new = xp.full(N, float(model.initial_temperature))
+        self._humidity_new = xp.full(N, float(model.initial_humidity))
+        self.heat_source_array = xp.zeros(N)
+        self.vapour_source_array = xp.zeros(N)
+        active = arr.flags == FLUID
+        self.pressure_solver = PressureSolver(
+            grid, active, be, model.pressure, self.conductance,
+            singular=not bool(np.any(arr.flags == OUTLET)))
+        self.turbulence = make_turbulence_model(model.turbulence, **model.turbulence_params)
+        self.momentum_scheme = scheme_code(model.momentum_scheme, "numerics.momentum_scheme")
+        self.scalar_scheme = scheme_code(model.scalar_scheme, "numerics.scalar_scheme")
+        self.time = 0.0
+        self.step_count = 0
+        self._dt_prev = 0.0
+        self._eps_pending = False
+        self._rate = self._boundary_rate()
+        self.last: Diagnostics | None = None
+
+    # ------------------------------------------------------------ coupling access
+    @property
+    def beta(self):
+        """(nx, ny, nz) view of the interphase coefficient β [kg/m³/s] (writable)."""
+        return self.grid.interior(self.beta_array)
+
+    @property
+    def momentum_source(self):
+        """(3, nx, ny, nz) explicit momentum source s [N/m³] (writable views)."""
+        return [self.grid.interior(self.source[c * self.grid.n_padded:(c + 1) * self.grid.n_padded])
+                for c in range(3)]
+
+    @property
+    def heat_source(self):
+        """(nx, ny, nz) view of the gas heat source [W/m³] (writable)."""
+        return self.grid.interior(self.heat_source_array)
+
+    @property
+    def vapour_source(self):
+        """(nx, ny, nz) view of the vapour mass source [kg/m³/s] (writable)."""
+        return self.grid.interior(self.vapour_source_array)
+
+    @property
+    def eps_g(self):
+        """(nx, ny, nz) view of the current gas fraction."""
+        return self.grid.interior(self.eps_old)
+
+    def set_gas_fraction(self, eps_g) -> None:
+        """Gas fraction ε_g (nx, ny, nz, device array) at the *end* of the next step;
+        its change over the step is the ∂ε_g/∂t of the continuity equation."""
+        self.grid.interior(self.eps_new)[...] = eps_g
+        self._eps_pending = True
+
+    # ------------------------------------------------------------ time step
+    def _boundary_rate(self) -> float:
+        """CFL rate [1/s] the inlets impose (used before any velocity exists)."""
+        arr = self.model.arrays
+        h = min(self.grid.spacing)
+        u_in = float(np.max(np.abs(arr.inlet_flux), initial=0.0))
+        phi = arr.open_fraction[arr.open_fraction > 0]
+        u_in /= max(float(phi.min()) if phi.size else 1.0, 1e-3)
+        return u_in / h
+
+    def stable_dt(self) -> float:
+        """Largest dt allowed by the CFL target, explicit diffusion and dt_max [s]."""
+        m = self.model
+        h = np.asarray(self.grid.spacing)
+        dt = m.dt_max
+        rate = max(self._rate, self._boundary_rate())
+        if rate > 0.0:
+            dt = min(dt, m.cfl / rate)
+        nu_max = float(self.backend.xp.max(self.nu_eff))
+        kappa = max(nu_max, m.gas.thermal_diffusivity, m.gas.vapour_diffusivity)
+        if kappa > 0.0:
+            dt = min(dt, 0.9 / (4.0 * kappa * float(np.sum(1.0 / h**2))))
+        g = float(np.linalg.norm(m.gravity))
+        if g > 0.0:
+            dt = min(dt, math.sqrt(2.0 * m.cfl * float(h.min()) / g))
+        return dt
+
+    def step(self, dt: float | None = None) -> Diagnostics:
+        """Advance the gas by one fractional step of ``dt`` [s] (None: stable_dt())."""
+        if dt is None:
+            dt = self.stable_dt()
+        dt = float(dt)
+        if not (math.isfinite(dt) and dt > 0.0):
+            raise CFDInputError("dt", dt, "a finite time step > 0 s")
+        be = self.backend
+        xp = be.xp
+        grid = self.grid
+        m = self.model
+        if not self._eps_pending:
+            xp.copyto(self.eps_new, self.eps_old)
+        self.turbulence.update(be, grid, self.nu_eff, self.vel, self.flags, self.dims,
+                               self.h, self.nu)
+        if m.time_scheme == "ab2" and self._dt_prev > 0.0:
+            r = dt / self._dt_prev
+            c_new, c_old = 1.0 + 0.5 * r, 0.5 * r
+        else:
+            c_new, c_old = 1.0, 0.0
+        inv_rho = 1.0 / self.rho
+        gx, gy, gz = (float(v) for v in m.gravity)
+        momentum_predictor(
+            be, grid.n_face_threads, self.vel, self.vel_star, self.history,
+            self.conductance, self.pressure, self.eps_old, self.eps_new,
+            self.open_fraction, self.beta_array, self.source, self.jet_momentum,
+            self.mass_source, self.nu_eff, self.flags, self.inlet_flux, self.wall_velocity,
+            self.dims, self.h, dt, inv_rho, gx, gy, gz, c_new, c_old, self.momentum_scheme)
+        ps = self.pressure_solver
+        ps.update_coefficients()
+        continuity_balance(be, grid.n_cells, self.vel_star, self.eps_old, self.eps_new,
+                           self.open_fraction, self.mass_source, self.flags, self.dims,
+                           self.h, dt, inv_rho, 0, self.rhs, self.rhs, self.rhs)
+        iterations, residual = ps.solve(self.rhs, self.correction)
+        if not (residual <= m.pressure.tolerance):
+            raise PressureSolveError(iterations=iterations, residual=residual,
+                                     tolerance=m.pressure.tolerance, step=self.step_count + 1)
+        velocity_correction(be, grid.n_face_threads, self.vel, self.vel_star,
+                            self.conductance, self.correction, self.pressure, self.eps_new,
+                            self.open_fraction, self.flags, self.dims, self.h, dt, self.rho)
+        if m.transport_scalars:
+            self._transport_scalars(dt)
+        # diagnostics (work arrays of the pressure solver are free now)
+        res, scale, rate = ps.z, ps.p, ps.q
+        continuity_balance(be, grid.n_cells, self.vel, self.eps_old, self.eps_new,
+                           self.open_fraction, self.mass_source, self.flags, self.dims,
+                           self.h, dt, inv_rho, 1, res, scale, rate)
+        max_rate = float(xp.max(rate))
+        max_scale = float(xp.max(scale))
+        cont = float(xp.max(res)) / max_scale if max_scale > 0.0 else 0.0
+        cfl = max_rate * dt
+        self.step_count += 1
+        self.time += dt
+        self._dt_prev = dt
+        self._rate = max_rate
+        self.eps_old, self.eps_new = self.eps_new, self.eps_old
+        self._eps_pending = False
+        diag = Diagnostics(self.step_count, self.time, dt, iterations, residual, cont, cfl)
+        self.last = diag
+        if not (math.isfinite(cfl) and math.isfinite(cont)):
+            raise CFDDivergenceError("NaN or Inf in the gas velocity", step=self.step_count,
+                                     time=self.time, max_cfl=cfl)
+        if cfl > m.cfl_abort:
+            raise CFDDivergenceError(
+                f"Courant number above numerics.cfl_abort = {m.cfl_abort:g}; reduce dt "
+                f"(stable_dt() = {self.stable_dt():.3g} s)", step=self.step_count,
+                time=self.time, max_cfl=cfl)
+        return diag
+
+    def _transport_scalars(self, dt: float) -> None:
+        be = self.backend
+        g = self.model.gas
+        inv_rho = 1.0 / self.rho
+        for name, kappa, inv_pr, scale, bc, jet, src in (
+                ("temperature", g.thermal_diffusivity, 1.0 / g.turbulent_prandtl,
+                 1.0 / (g.density * g.heat_capacity), self.temperature_bc,
+                 self.jet_temperature, self.heat_source_array),
+                ("humidity", g.vapour_diffusivity, 1.0 / g.turbulent_schmidt, inv_rho,
+                 self.humidity_bc, self.jet_humidity, self.vapour_source_array)):
+            old = getattr(self, name)
+            new = getattr(self, f"_{name}_new")
+            scalar_transport(be, self.grid.n_cells, new, old, self.vel, self.eps_new,
+                             self.open_fraction, self.flags, bc, src, float(scale),
+                             self.mass_source, jet, self.nu_eff, self.dims, self.h, dt,
+                             inv_rho, float(kappa), self.nu, float(inv_pr), self.scalar_scheme)
+            setattr(self, name, new)
+            setattr(self, f"_{name}_new", old)
+
+    # ------------------------------------------------------------ output
+    def cell_velocity(self) -> np.ndarray:
+        """(nx, ny, nz, 3) cell-centred gas velocity (host copy) [m/s]."""
+        vel = self.backend.to_host(self.vel)
+        g = self.grid
+        out = np.empty(g.shape + (3,))
+        for c in range(3):
+            b = g.face_block(vel, c)
+            lo = [slice(1, -1)] * 3
+            hi = [slice(1, -1)] * 3
+            lo[c] = slice(0, g.shape[c])
+            hi[c] = slice(1, g.shape[c] + 1)
+            out[..., c] = 0.5 * (b[tuple(lo)] + b[tuple(hi)])
+        return out
+
+    def fields(self) -> dict[str, np.ndarray]:
+        """Cell-centred host arrays for the writers: velocity (nx, ny, nz, 3) [m/s],
+        pressure [Pa], eps_g [-], temperature [K], humidity [-], open_fraction [-],
+        nu_eff [m²/s] (each (nx, ny, nz))."""
+        be = self.backend
+        g = self.grid
+        host = lambda a: np.ascontiguousarray(g.interior(be.to_host(a)))  # noqa: E731
+        return {
+            "velocity": self.cell_velocity(),
+            "pressure": host(self.pressure),
+            "eps_g": host(self.eps_old),
+            "temperature": host(self.temperature),
+            "humidity": host(self.humidity),
+            "open_fraction": host(self.open_fraction),
+            "nu_eff": host(self.nu_eff),
+        }
+
+    def boundary_mass_flows(self) -> dict[str, float]:
+        """Measured gas mass flow [kg/s] into each inlet zone and out of each outlet,
+        from the current face velocities (host computation)."""
+        be = self.backend
+        vel = be.to_host(self.vel)
+        eps = be.to_host(self.eps_old)
+        phi = be.to_host(self.open_fraction)
+        g = self.grid
+        N = g.n_padded
+        out = {}
+        for table, sign_in in ((self.model.arrays.zones, True), (self.model.arrays.outlets, False)):
+            for name, (faces, weight) in table.items():
+                c = faces // N
+                cell = faces % N
+                inner = np.where(self.model.arrays.flags[cell] == FLUID, cell,
+                                 cell + np.array([g.padded_shape[1] * g.padded_shape[2],
+                                                  g.padded_shape[2], 1])[c])
+                area = np.array([g.face_area(a) for a in range(3)])[c]
+                flux = vel[faces] * phi[inner] * eps[inner] * area * self.rho
+                if sign_in:
+                    sgn = np.sign(self.model.arrays.inlet_flux[faces])
+                    out[name] = float(np.sum(sgn * flux * weight))
+                else:
+                    out[name] = float(np.sum(weight * flux))
+        return out
+
+    def nbytes(self) -> int:
+        """Device memory held by the solver state [bytes]."""
+        total = 0
+        for v in vars(self).values():
+            if hasattr(v, "nbytes") and hasattr(v, "dtype") and getattr(v, "size", 0) > 16:
+                total += int(v.nbytes)
+        return total + self.pressure_solver.nbytes()

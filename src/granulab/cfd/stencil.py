@@ -1,0 +1,174 @@
+"""Index helpers, cell flags and face interpolation shared by the CFD kernels.
+
+All functions are ``@physics`` (numba.njit), callable from ``@kernel`` bodies on CPU
+and CUDA.  Indices are *padded* (see :mod:`granulab.cfd.grid`): interior cells are
+``1 .. n`` along each axis, ghosts are ``0`` and ``n+1``.
+"""
+from __future__ import annotations
+
+from numba import int64
+
+from granulab.backend import physics
+
+from .errors import CFDInputError
+
+#: cell flags (int8 arrays): interior gas, interior solid, and ghost boundary types
+FLUID = 0
+SOLID = 1
+WALL = 2
+INLET = 3
+OUTLET = 4
+
+#: advection schemes for momentum and scalars (config keyword -> code used in kernels)
+ADVECTION_SCHEMES = {"central": 0, "upwind": 1, "tvd": 2}
+
+
+def scheme_code(name: str, key: str) -> int:
+    """Kernel code of advection scheme ``name``; unknown names list the valid ones."""
+    if name not in ADVECTION_SCHEMES:
+        raise CFDInputError(key, name, ", ".join(ADVECTION_SCHEMES))
+    return ADVECTION_SCHEMES[name]
+
+
+@physics
+def cell_flat(i, j, k, ny, nz):
+    """Flat index of padded cell (i, j, k) for an interior shape (., ny, nz)."""
+    return (i * (ny + 2) + j) * (nz + 2) + k
+
+
+@physics
+def decode_cell(t, ny, nz):
+    """Padded (i, j, k) of the ``t``-th interior cell (C order over the interior)."""
+    tt = int64(t)  # prange indices may be unsigned; mixed-sign arithmetic would be float
+    i = tt // (ny * nz)
+    r = tt - i * (ny * nz)
+    j = r // nz
+    k = r - j * nz
+    return i + 1, j + 1, k + 1
+
+
+@physics
+def decode_face(t, nx, ny, nz):
+    """Component c and padded (i, j, k) of the ``t``-th face.
+
+    Faces of component c run over ``0 .. n_c`` along c and over the interior ``1 .. n``
+    across; entry (c, i, j, k) is the +c face of padded cell (i, j, k).
+    """
+    tt = int64(t)  # prange indices may be unsigned; mixed-sign arithmetic would be float
+    n0 = (nx + 1) * ny * nz
+    n1 = nx * (ny + 1) * nz
+    if tt < n0:
+        c = 0
+        sy = ny
+        sz = nz
+        b0 = 0
+        b1 = 1
+        b2 = 1
+        l = tt
+    elif tt < n0 + n1:
+        c = 1
+        sy = ny + 1
+        sz = nz
+        b0 = 1
+        b1 = 0
+        b2 = 1
+        l = tt - n0
+    else:
+        c = 2
+        sy = ny
+        sz = nz + 1
+        b0 = 1
+        b1 = 1
+        b2 = 0
+        l = tt - n0 - n1
+    a = l // (sy * sz)
+    r = l - a * (sy * sz)
+    b = r // sz
+    e = r - b * sz
+    return c, a + b0, b + b1, e + b2
+
+
+@physics
+def wrap(i, n, periodic):
+    """Wrap index ``i`` into 1 .. n along a periodic axis; unchanged otherwise."""
+    if periodic != 0:
+        while i < 1:
+            i += n
+        while i > n:
+            i -= n
+    return i
+
+
+@physics
+def shift(i, j, k, d, s, nx, ny, nz, px, py, pz):
+    """(i, j, k) moved by ``s`` cells along axis ``d``, wrapped on periodic axes."""
+    if d == 0:
+        return wrap(i + s, nx, px), j, k
+    if d == 1:
+        return i, wrap(j + s, ny, py), k
+    return i, j, wrap(k + s, nz, pz)
+
+
+@physics
+def clamp(i, n, periodic):
+    """Wrap on periodic axes, else clamp into the interior 1 .. n (mirror of ghosts)."""
+    if periodic != 0:
+        return wrap(i, n, periodic)
+    if i < 1:
+        return 1
+    if i > n:
+        return n
+    return i
+
+
+@physics
+def component(i, j, k, d):
+    """The index of (i, j, k) along axis ``d``."""
+    if d == 0:
+        return i
+    if d == 1:
+        return j
+    return k
+
+
+@physics
+def axis_size(d, nx, ny, nz):
+    if d == 0:
+        return nx
+    if d == 1:
+        return ny
+    return nz
+
+
+@physics
+def axis_flag(d, px, py, pz):
+    if d == 0:
+        return px
+    if d == 1:
+        return py
+    return pz
+
+
+@physics
+def van_leer(r):
+    """van Leer limiter ψ(r) = (r + |r|) / (1 + |r|) (van Leer 1974), 0 <= ψ < 2."""
+    a = abs(r)
+    return (r + a) / (1.0 + a)
+
+
+@physics
+def face_value(q_far, q_up, q_down, scheme):
+    """Value at a face from the upwind-upwind, upwind and downwind values.
+
+    scheme 0: central (q_up + q_down)/2; 1: first-order upwind; 2: TVD (van Leer),
+    q_f = q_up + ψ(r)(q_down - q_up)/2 with r = (q_up - q_far)/(q_down - q_up).
+    Pass ``q_far = q_up`` where no far value exists (TVD falls back to upwind).
+    """
+    if scheme == 0:
+        return 0.5 * (q_up + q_down)
+    if scheme == 1:
+        return q_up
+    dq = q_down - q_up
+    if dq == 0.0:
+        return q_up
+    return q_up + 0.5 * van_leer((q_up - q_far) / dq) * dq

@@ -1,0 +1,158 @@
+"""The ``granulab`` command (typer + rich progress).
+
+Exit codes: 0 success, 2 bad input (nothing written), 3 the run diverged (last
+checkpoint kept), 130 interrupted (checkpoint written; ``--resume DIR`` continues).
+"""
+from __future__ import annotations
+
+import json
+import logging
+import shutil
+import sys
+from pathlib import Path
+from typing import Optional
+
+import typer
+from rich.console import Console
+from rich.logging import RichHandler
+from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+
+from .errors import EXIT_BAD_INPUT, EXIT_DIVERGED, EXIT_INTERRUPTED, CaseError, SimulationDiverged
+
+app = typer.Typer(add_completion=False, no_args_is_help=False,
+                  help="granulab: CFD-DEM simulation of fluidised-bed spray granulation and coating.")
+bench_app = typer.Typer(help="Performance benchmarks (print one JSON line).")
+app.add_typer(bench_app, name="bench")
+console = Console(stderr=True)
+
+CASES_DIR = Path(__file__).resolve().parent / "cases"
+
+
+def _setup_logging(verbose: bool) -> None:
+    logging.basicConfig(level=logging.INFO if verbose else logging.WARNING, format="%(message)s",
+                        handlers=[RichHandler(console=console, show_path=False)])
+
+
+def _fail(msg: str, code: int) -> None:
+    console.print(f"[bold red]error:[/] {msg}")
+    raise typer.Exit(code)
+
+
+def default_case_path() -> Path:
+    """The embedded default case run by ``granulab run`` without an argument."""
+    return CASES_DIR / "default.toml"
+
+
+def shipped_cases() -> list[tuple[str, Path, str]]:
+    """(name, path, one-line description) of every shipped case."""
+    import tomllib
+
+    out = []
+    for p in sorted(CASES_DIR.rglob("*.toml")):
+        try:
+            desc = tomllib.loads(p.read_text()).get("case", {}).get("description", "")
+        except Exception:
+            desc = "(unreadable)"
+        out.append((str(p.relative_to(CASES_DIR).with_suffix("")), p, desc.splitlines()[0] if desc else ""))
+    return out
+
+
+def _resolve_case(case: Optional[str]) -> Path:
+    if case is None:
+        return default_case_path()
+    p = Path(case)
+    if p.exists():
+        return p
+    for name, path, _ in shipped_cases():
+        if name == case:
+            return path
+    return p  # the loader reports it as not found
+
+
+@app.command()
+def run(case: Optional[str] = typer.Argument(None, help="case TOML file or shipped case name (default: embedded default case)"),
+        out: Optional[Path] = typer.Option(None, "--out", help="results directory (default results/<case name>)"),
+        device: Optional[str] = typer.Option(None, "--device", help="auto | cpu | cuda"),
+        until: Optional[float] = typer.Option(None, "--until", help="simulated time to reach [s] (default run.end_time)"),
+        resume: Optional[Path] = typer.Option(None, "--resume", help="continue the run in this results directory from its last checkpoint"),
+        overwrite: bool = typer.Option(False, "--overwrite", help="replace an existing results directory"),
+        verbose: bool = typer.Option(False, "--verbose", "-v")):
+    """Run a case and write its results directory."""
+    _setup_logging(verbose)
+    from .simulation import Simulation
+
+    if device is not None and device not in ("auto", "cpu", "cuda", "cudasim"):
+        _fail(f"--device {device!r} is not allowed; use auto, cpu or cuda", EXIT_BAD_INPUT)
+    try:
+        if resume is not None:
+            if not (resume / "case.toml").exists():
+                _fail(f"--resume {resume}: no case.toml there (not a results directory)", EXIT_BAD_INPUT)
+            sim = Simulation(resume / "case.toml", device=device, resume=resume)
+        else:
+            path = _resolve_case(case)
+            from .config import load_case
+
+            c = load_case(path)
+            target = out or Path("results") / c.case.name
+            if target.exists() and any(target.iterdir()) and not overwrite:
+                _fail(f"results directory {target} exists and is not empty; use --overwrite, "
+                      f"--out DIR, or --resume {target}", EXIT_BAD_INPUT)
+            if target.exists() and overwrite:
+                shutil.rmtree(target)
+            sim = Simulation(c, out_dir=target, device=device)
+    except CaseError as err:
+        _fail(str(err), EXIT_BAD_INPUT)
+    end = until if until is not None else sim.case.run.end_time
+    console.print(f"[bold]granulab[/] case [cyan]{sim.case.case.name}[/]: {sim.state.n} particles, "
+                  f"dt = {sim.dt:.3g} s, to t = {end:g} s on {sim.backend.name} "
+                  f"({sim.backend.threads} threads) -> {sim.out_dir}")
+    with Progress(TextColumn("[progress.description]{task.description}"), BarColumn(),
+                  TextColumn("{task.fields[simt]}"), TextColumn("{task.fields[rate]}"),
+                  TimeRemainingColumn(), console=console, transient=False) as prog:
+        task = prog.add_task("simulating", total=end, simt="", rate="")
+
+        def on_progress(t, t_end, _steps, pps):
+            prog.update(task, completed=t, simt=f"t = {t:.4g}/{t_end:g} s",
+                        rate=f"{pps:.3g} particle-steps/s")
+
+        try:
+            summary = sim.run(until=until, progress=on_progress)
+        except SimulationDiverged as err:
+            _fail(f"the run diverged: {err}\nlast checkpoint kept in {sim.out_dir / 'checkpoints'}", EXIT_DIVERGED)
+    if summary.interrupted:
+        console.print(f"[yellow]interrupted[/] at t = {summary.time:.6g} s; checkpoint written. "
+                      f"Continue with: granulab run --resume {summary.out_dir}")
+        raise typer.Exit(EXIT_INTERRUPTED)
+    console.print(f"done: t = {summary.time:.6g} s, {summary.steps} steps in {summary.wall_seconds:.1f} s "
+                  f"({summary.particle_steps_per_s:.3g} particle-steps/s); results in {summary.out_dir}")
+
+
+@app.command()
+def cases():
+    """List the shipped cases."""
+    for name, _path, desc in shipped_cases():
+        typer.echo(f"{name:40s} {desc}")
+
+
+@bench_app.command("dem")
+def bench_dem(particles: int = typer.Option(20000, "--particles", min=10),
+              steps: int = typer.Option(1000, "--steps", min=1),
+              device: str = typer.Option("auto", "--device"),
+              vs_liggghts: bool = typer.Option(False, "--vs-liggghts", help="run the identical case in LIGGGHTS 3.8.0 on the same cores"),
+              threads: Optional[int] = typer.Option(None, "--threads")):
+    """Dense settling bed (Hertz + Mindlin history + constant-torque rolling)."""
+    from .bench.dem import run_dem_benchmark
+
+    res = run_dem_benchmark(particles, steps, device, threads=threads, vs_liggghts=vs_liggghts)
+    typer.echo(json.dumps(res))
+
+
+def main() -> None:
+    try:
+        app()
+    except KeyboardInterrupt:  # pragma: no cover
+        sys.exit(EXIT_INTERRUPTED)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    main()

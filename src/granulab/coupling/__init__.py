@@ -1,0 +1,1 @@
+"""Gas-particle coupling: void fraction, drag closures, interpolation, source distribution."""

@@ -1,0 +1,315 @@
+"""Force kernel: every particle gathers its own contact forces (no atomics, no races).
+
+Each particle i loops over its neighbour-list slots and over the walls, computes every
+touching contact with :func:`contact_response` and writes only its own force, torque,
+history slots and tallies.  A particle pair is therefore evaluated from both sides; the
+formulas are written so that j's side is the exact floating-point negation of i's
+(Newton's third law holds to the bit, momentum is conserved to round-off) and the result
+does not depend on thread count or device: CPU and GPU agree to round-off.
+"""
+from __future__ import annotations
+
+import math
+
+from ..backend import kernel, physics
+from ..geometry.wall_distance import closest_point_triangle, wall_contact
+from .contact.response import contact_response
+from .mesh_walls import MESH_TYPE
+from .neighbors import cell_coords
+
+# wall kinematics row layout: translational velocity, angular velocity, axis point
+WK_V, WK_W, WK_P = 0, 3, 6
+WALL_KIN_WIDTH = 9
+# per-particle per-wall tallies: impacts, sum of impact normal speed, normal force now
+WT_IMPACTS, WT_IMPACT_SPEED, WT_FORCE = 0, 1, 2
+# per-particle collision tallies (particle-particle): count, sum impact normal speed
+CT_COUNT, CT_SPEED = 0, 1
+
+
+@physics
+def cross(ax, ay, az, bx, by, bz):
+    """a x b."""
+    return ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx
+
+
+@kernel
+def dem_force_body(i, x, v, w, radius, mass, inertia, mat, force, torque, f_ext,
+                   nbr_start, nbr_j, hist, touch, coll, pp, models, dt, gravity,
+                   wall_type, wall_params, wall_kin, wall_mat, hist_w, touch_w, wall_tally,
+                   tri, tri_wall, m_lo, m_inv_cell, m_dims, m_cell_start, m_tri_index,
+                   slot_tri, hist_m):
+    """Contact, wall, mesh, gravity and external forces on particle i.
+
+    Shapes: x, v, w, force, torque, f_ext (N, 3); radius, mass, inertia (N,); mat (N,)
+    int32; nbr_start (N+1,) int64; nbr_j (M,) int32; hist (M, H); touch (M,) int8;
+    coll (N, 2); pp (n_mat, n_mat, PAIR_WIDTH); models (3,) int32 [normal, tangential,
+    rolling]; gravity (3,) [m/s^2]; wall_type (n_w,) int32; wall_params (n_w, P);
+    wall_kin (n_w, 9); wall_mat (n_w,) int32; hist_w (N, n_w, H); touch_w (N, n_w) int8;
+    wall_tally (N, n_w, 3); mesh: tri (T, 9) vertices, tri_wall (T,) int32 wall index,
+    grid m_lo (3,), m_inv_cell, m_dims (3,) int64, m_cell_start, m_tri_index (CSR);
+    slot_tri (N, S) int32 (-1 = free), hist_m (N, S, H) (see :mod:`.mesh_walls`).
+    """
+    normal_id = models[0]
+    tang_id = models[1]
+    roll_id = models[2]
+    epsd = hist.shape[1] > 3
+    xi = x[i, 0]
+    yi = x[i, 1]
+    zi = x[i, 2]
+    ri = radius[i]
+    m_i = mass[i]
+    I_i = inertia[i]
+    mi = mat[i]
+    fx = m_i * gravity[0] + f_ext[i, 0]
+    fy = m_i * gravity[1] + f_ext[i, 1]
+    fz = m_i * gravity[2] + f_ext[i, 2]
+    tx = 0.0
+    ty = 0.0
+    tz = 0.0
+    for k in range(nbr_start[i], nbr_start[i + 1]):
+        j = nbr_j[k]
+        dx = xi - x[j, 0]
+        dy = yi - x[j, 1]
+        dz = zi - x[j, 2]
+        d2 = dx * dx + dy * dy + dz * dz
+        rj = radius[j]
+        rs = ri + rj
+        if d2 >= rs * rs:
+            if touch[k] != 0:
+                touch[k] = 0
+                for h in range(hist.shape[1]):
+                    hist[k, h] = 0.0
+            continue
+        d = math.sqrt(d2)
+        nx = dx / d
+        ny = dy / d
+        nz = dz / d
+        delta = rs - d
+        # contact-point relative velocity: v_i - v_j - (R_i w_i + R_j w_j) x n (003 eq (20))
+        ax = ri * w[i, 0] + rj * w[j, 0]
+        ay = ri * w[i, 1] + rj * w[j, 1]
+        az = ri * w[i, 2] + rj * w[j, 2]
+        cx, cy, cz = cross(ax, ay, az, nx, ny, nz)
+        vrx = (v[i, 0] - v[j, 0]) - cx
+        vry = (v[i, 1] - v[j, 1]) - cy
+        vrz = (v[i, 2] - v[j, 2]) - cz
+        m_j = mass[j]
+        I_j = inertia[j]
+        R_star = ri * rj / rs
+        m_star = m_i * m_j / (m_i + m_j)
+        I_star = I_i * I_j / (I_i + I_j)
+        if touch[k] == 0:
+            touch[k] = 1
+            coll[i, 0] += 1.0
+            coll[i, 1] += max(-(vrx * nx + vry * ny + vrz * nz), 0.0)
+        r0 = 0.0
+        r1 = 0.0
+        r2 = 0.0
+        if epsd:
+            r0 = hist[k, 3]
+            r1 = hist[k, 4]
+            r2 = hist[k, 5]
+        Fn, ftx, fty, ftz, mrx, mry, mrz, s0, s1, s2, r0, r1, r2 = contact_response(
+            normal_id, tang_id, roll_id, pp, mi, mat[j], delta, nx, ny, nz,
+            vrx, vry, vrz, w[i, 0] - w[j, 0], w[i, 1] - w[j, 1], w[i, 2] - w[j, 2],
+            R_star, m_star, I_star, hist[k, 0], hist[k, 1], hist[k, 2], r0, r1, r2, dt)
+        hist[k, 0] = s0
+        hist[k, 1] = s1
+        hist[k, 2] = s2
+        if epsd:
+            hist[k, 3] = r0
+            hist[k, 4] = r1
+            hist[k, 5] = r2
+        fx += Fn * nx + ftx
+        fy += Fn * ny + fty
+        fz += Fn * nz + ftz
+        # torque of the tangential force at the contact point -R_i n
+        qx, qy, qz = cross(-ri * nx, -ri * ny, -ri * nz, ftx, fty, ftz)
+        tx += qx + mrx
+        ty += qy + mry
+        tz += qz + mrz
+
+    for wi in range(wall_type.shape[0]):
+        if wall_type[wi] == MESH_TYPE:  # handled by mesh_contacts, which accumulates
+            wall_tally[i, wi, 2] = 0.0
+            continue
+        delta, nx, ny, nz, px, py, pz = wall_contact(wall_type[wi], wall_params, wi, xi, yi, zi, ri)
+        if delta <= 0.0:
+            if touch_w[i, wi] != 0:
+                touch_w[i, wi] = 0
+                for h in range(hist_w.shape[2]):
+                    hist_w[i, wi, h] = 0.0
+            wall_tally[i, wi, 2] = 0.0
+            continue
+        # wall surface velocity at the contact point: v_w + w_w x (p - axis point)
+        wwx = wall_kin[wi, 3]
+        wwy = wall_kin[wi, 4]
+        wwz = wall_kin[wi, 5]
+        ux, uy, uz = cross(wwx, wwy, wwz, px - wall_kin[wi, 6], py - wall_kin[wi, 7], pz - wall_kin[wi, 8])
+        cx, cy, cz = cross(w[i, 0], w[i, 1], w[i, 2], nx, ny, nz)
+        vrx = v[i, 0] - ri * cx - (wall_kin[wi, 0] + ux)
+        vry = v[i, 1] - ri * cy - (wall_kin[wi, 1] + uy)
+        vrz = v[i, 2] - ri * cz - (wall_kin[wi, 2] + uz)
+        if touch_w[i, wi] == 0:
+            touch_w[i, wi] = 1
+            wall_tally[i, wi, 0] += 1.0
+            wall_tally[i, wi, 1] += max(-(vrx * nx + vry * ny + vrz * nz), 0.0)
+        r0 = 0.0
+        r1 = 0.0
+        r2 = 0.0
+        if epsd:
+            r0 = hist_w[i, wi, 3]
+            r1 = hist_w[i, wi, 4]
+            r2 = hist_w[i, wi, 5]
+        Fn, ftx, fty, ftz, mrx, mry, mrz, s0, s1, s2, r0, r1, r2 = contact_response(
+            normal_id, tang_id, roll_id, pp, mi, wall_mat[wi], delta, nx, ny, nz,
+            vrx, vry, vrz, w[i, 0] - wwx, w[i, 1] - wwy, w[i, 2] - wwz,
+            ri, m_i, I_i, hist_w[i, wi, 0], hist_w[i, wi, 1], hist_w[i, wi, 2], r0, r1, r2, dt)
+        hist_w[i, wi, 0] = s0
+        hist_w[i, wi, 1] = s1
+        hist_w[i, wi, 2] = s2
+        if epsd:
+            hist_w[i, wi, 3] = r0
+            hist_w[i, wi, 4] = r1
+            hist_w[i, wi, 5] = r2
+        wall_tally[i, wi, 2] = Fn
+        fx += Fn * nx + ftx
+        fy += Fn * ny + fty
+        fz += Fn * nz + ftz
+        qx, qy, qz = cross(-ri * nx, -ri * ny, -ri * nz, ftx, fty, ftz)
+        tx += qx + mrx
+        ty += qy + mry
+        tz += qz + mrz
+
+    if tri.shape[0] > 0:
+        fx, fy, fz, tx, ty, tz = mesh_contacts(
+            i, xi, yi, zi, ri, m_i, I_i, mi, v, w, pp, normal_id, tang_id, roll_id, epsd, dt,
+            wall_kin, wall_mat, wall_tally, tri, tri_wall, m_lo, m_inv_cell, m_dims,
+            m_cell_start, m_tri_index, slot_tri, hist_m, fx, fy, fz, tx, ty, tz)
+
+    force[i, 0] = fx
+    force[i, 1] = fy
+    force[i, 2] = fz
+    torque[i, 0] = tx
+    torque[i, 1] = ty
+    torque[i, 2] = tz
+
+
+@physics
+def _on_triangle(qx, qy, qz, tri, t, tol):
+    """True if point q lies on triangle t (within tol)."""
+    ax, ay, az, _f = closest_point_triangle(qx, qy, qz, tri[t, 0], tri[t, 1], tri[t, 2],
+                                            tri[t, 3], tri[t, 4], tri[t, 5],
+                                            tri[t, 6], tri[t, 7], tri[t, 8])
+    return (ax - qx) ** 2 + (ay - qy) ** 2 + (az - qz) ** 2 <= tol * tol
+
+
+@physics
+def mesh_contacts(i, xi, yi, zi, ri, m_i, I_i, mi, v, w, pp, normal_id, tang_id, roll_id, epsd,
+                  dt, wall_kin, wall_mat, wall_tally, tri, tri_wall, m_lo, m_inv_cell, m_dims,
+                  m_cell_start, m_tri_index, slot_tri, hist_m, fx, fy, fz, tx, ty, tz):
+    """Add the triangle-mesh contacts of particle i (dedup rule in :mod:`.mesh_walls`)."""
+    cx, cy, cz = cell_coords(xi, yi, zi, m_lo, m_inv_cell, m_dims)
+    cell = cx + m_dims[0] * (cy + m_dims[1] * cz)
+    tol = 1e-9 * ri
+    seen = 0
+    n_slots = slot_tri.shape[1]
+    for s in range(m_cell_start[cell], m_cell_start[cell + 1]):
+        t = m_tri_index[s]
+        qx, qy, qz, _feat = closest_point_triangle(xi, yi, zi, tri[t, 0], tri[t, 1], tri[t, 2],
+                                                   tri[t, 3], tri[t, 4], tri[t, 5],
+                                                   tri[t, 6], tri[t, 7], tri[t, 8])
+        d2 = (xi - qx) ** 2 + (yi - qy) ** 2 + (zi - qz) ** 2
+        if d2 >= ri * ri or d2 == 0.0:
+            continue
+        d = math.sqrt(d2)
+        skip = False
+        for s2 in range(m_cell_start[cell], m_cell_start[cell + 1]):
+            t2 = m_tri_index[s2]
+            if t2 == t:
+                continue
+            bx, by, bz, _f2 = closest_point_triangle(xi, yi, zi, tri[t2, 0], tri[t2, 1], tri[t2, 2],
+                                                     tri[t2, 3], tri[t2, 4], tri[t2, 5],
+                                                     tri[t2, 6], tri[t2, 7], tri[t2, 8])
+            db = math.sqrt((xi - bx) ** 2 + (yi - by) ** 2 + (zi - bz) ** 2)
+            if db > d + tol:
+                continue
+            if _on_triangle(qx, qy, qz, tri, t2, tol):
+                if db < d - tol or t2 < t:
+                    skip = True
+                    break
+        if skip:
+            continue
+        nx = (xi - qx) / d
+        ny = (yi - qy) / d
+        nz = (zi - qz) / d
+        delta = ri - d
+        wi = tri_wall[t]
+        # history slot of this triangle, or a free one (new contact)
+        k = -1
+        for q in range(n_slots):
+            if slot_tri[i, q] == t:
+                k = q
+                break
+        new = k < 0
+        if new:
+            for q in range(n_slots):
+                if slot_tri[i, q] < 0:
+                    k = q
+                    break
+        wwx = wall_kin[wi, 3]
+        wwy = wall_kin[wi, 4]
+        wwz = wall_kin[wi, 5]
+        ux, uy, uz = cross(wwx, wwy, wwz, qx - wall_kin[wi, 6], qy - wall_kin[wi, 7], qz - wall_kin[wi, 8])
+        ox, oy, oz = cross(w[i, 0], w[i, 1], w[i, 2], nx, ny, nz)
+        vrx = v[i, 0] - ri * ox - (wall_kin[wi, 0] + ux)
+        vry = v[i, 1] - ri * oy - (wall_kin[wi, 1] + uy)
+        vrz = v[i, 2] - ri * oz - (wall_kin[wi, 2] + uz)
+        s0 = 0.0
+        s1 = 0.0
+        s2_ = 0.0
+        r0 = 0.0
+        r1 = 0.0
+        r2 = 0.0
+        if k >= 0:
+            seen |= 1 << k
+            if new:
+                slot_tri[i, k] = t
+                for h in range(hist_m.shape[2]):
+                    hist_m[i, k, h] = 0.0
+            s0 = hist_m[i, k, 0]
+            s1 = hist_m[i, k, 1]
+            s2_ = hist_m[i, k, 2]
+            if epsd:
+                r0 = hist_m[i, k, 3]
+                r1 = hist_m[i, k, 4]
+                r2 = hist_m[i, k, 5]
+        if new:
+            wall_tally[i, wi, 0] += 1.0
+            wall_tally[i, wi, 1] += max(-(vrx * nx + vry * ny + vrz * nz), 0.0)
+        Fn, ftx, fty, ftz, mrx, mry, mrz, s0, s1, s2_, r0, r1, r2 = contact_response(
+            normal_id, tang_id, roll_id, pp, mi, wall_mat[wi], delta, nx, ny, nz,
+            vrx, vry, vrz, w[i, 0] - wwx, w[i, 1] - wwy, w[i, 2] - wwz,
+            ri, m_i, I_i, s0, s1, s2_, r0, r1, r2, dt)
+        if k >= 0:
+            hist_m[i, k, 0] = s0
+            hist_m[i, k, 1] = s1
+            hist_m[i, k, 2] = s2_
+            if epsd:
+                hist_m[i, k, 3] = r0
+                hist_m[i, k, 4] = r1
+                hist_m[i, k, 5] = r2
+        wall_tally[i, wi, 2] += Fn
+        fx += Fn * nx + ftx
+        fy += Fn * ny + fty
+        fz += Fn * nz + ftz
+        px, py, pz = cross(-ri * nx, -ri * ny, -ri * nz, ftx, fty, ftz)
+        tx += px + mrx
+        ty += py + mry
+        tz += pz + mrz
+    for q in range(n_slots):
+        if slot_tri[i, q] >= 0 and ((seen >> q) & 1) == 0:
+            slot_tri[i, q] = -1
+            for h in range(hist_m.shape[2]):
+                hist_m[i, q, h] = 0.0
+    return fx, fy, fz, tx, ty, tz

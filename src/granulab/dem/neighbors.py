@@ -1,0 +1,203 @@
+"""Cell lists with a Verlet skin and a persistent contact list (DESIGN.md §3 DEM).
+
+The neighbour list is CSR: particle i's candidates are ``nbr_j[nbr_start[i]:nbr_start[i+1]]``
+(every j with |x_i - x_j| < r_i + r_j + skin, both directions: the force kernel gathers).
+Each slot owns its contact history (tangential spring, rolling spring) and a touch flag;
+on a rebuild the new list looks up every pair in the old list and carries its history.
+Particles are periodically re-sorted by cell (memory locality, coalesced GPU access);
+the old list is then addressed through ``old_of_new``.
+
+Built in two passes (count, exclusive scan, fill) so the list is exactly as long as it
+needs to be, on CPU and GPU alike.
+"""
+from __future__ import annotations
+
+import logging
+import math
+
+import numpy as np
+
+from ..backend import Backend, kernel, physics
+
+log = logging.getLogger(__name__)
+
+
+@physics
+def cell_coords(px, py, pz, lo, inv_cell, dims):
+    """Integer cell coordinates of a point, clamped into the grid."""
+    cx = int(math.floor((px - lo[0]) * inv_cell))
+    cy = int(math.floor((py - lo[1]) * inv_cell))
+    cz = int(math.floor((pz - lo[2]) * inv_cell))
+    cx = min(max(cx, 0), dims[0] - 1)
+    cy = min(max(cy, 0), dims[1] - 1)
+    cz = min(max(cz, 0), dims[2] - 1)
+    return cx, cy, cz
+
+
+@kernel
+def cell_key_body(i, x, lo, inv_cell, dims, n, key):
+    """key[i] = cell_id * n + i (unique, so any sort is deterministic)."""
+    cx, cy, cz = cell_coords(x[i, 0], x[i, 1], x[i, 2], lo, inv_cell, dims)
+    key[i] = (cx + dims[0] * (cy + dims[1] * cz)) * n + i
+
+
+@kernel
+def neighbor_pass_body(i, x, radius, skin, lo, inv_cell, dims, cell_start, cell_particles,
+                       fill, nbr_start, nbr_j, hist, touch, old_start, old_j, old_hist,
+                       old_touch, old_of_new, counts):
+    """Pass 1 (fill == 0): count i's neighbours.  Pass 2 (fill == 1): write them.
+
+    In pass 2 every new slot (i, j) copies history and touch flag from the old slot of
+    the same pair, found by a linear search of the old particle's short old list.
+    """
+    xi = x[i, 0]
+    yi = x[i, 1]
+    zi = x[i, 2]
+    ri = radius[i]
+    cx, cy, cz = cell_coords(xi, yi, zi, lo, inv_cell, dims)
+    c = 0
+    k = 0
+    oi = 0
+    if fill == 1:
+        k = nbr_start[i]
+        oi = old_of_new[i]
+    for ez in range(max(cz - 1, 0), min(cz + 2, dims[2])):
+        for ey in range(max(cy - 1, 0), min(cy + 2, dims[1])):
+            for ex in range(max(cx - 1, 0), min(cx + 2, dims[0])):
+                cell = ex + dims[0] * (ey + dims[1] * ez)
+                for s in range(cell_start[cell], cell_start[cell + 1]):
+                    j = cell_particles[s]
+                    if j == i:
+                        continue
+                    dx = xi - x[j, 0]
+                    dy = yi - x[j, 1]
+                    dz = zi - x[j, 2]
+                    cut = ri + radius[j] + skin
+                    if dx * dx + dy * dy + dz * dz < cut * cut:
+                        if fill == 1:
+                            nbr_j[k] = j
+                            for h in range(hist.shape[1]):
+                                hist[k, h] = 0.0
+                            touch[k] = 0
+                            oj = old_of_new[j]
+                            for q in range(old_start[oi], old_start[oi + 1]):
+                                if old_j[q] == oj:
+                                    for h in range(hist.shape[1]):
+                                        hist[k, h] = old_hist[q, h]
+                                    touch[k] = old_touch[q]
+                                    break
+                            k += 1
+                        c += 1
+    if fill == 0:
+        counts[i] = c
+
+
+@kernel
+def displacement_body(i, x, x_ref, disp2):
+    """Squared displacement since the last rebuild."""
+    dx = x[i, 0] - x_ref[i, 0]
+    dy = x[i, 1] - x_ref[i, 1]
+    dz = x[i, 2] - x_ref[i, 2]
+    disp2[i] = dx * dx + dy * dy + dz * dz
+
+
+class NeighborList:
+    """CSR neighbour list with history, rebuilt when max displacement > skin/2.
+
+    Attributes (device arrays): start (N+1,) int64, j (M,) int32, hist (M, H) float64,
+    touch (M,) int8.  ``rebuilds`` counts rebuilds; ``max_cells`` caps the grid size.
+    """
+
+    def __init__(self, backend: Backend, n: int, history_width: int, skin: float,
+                 resort_every: int = 10, max_cells_per_particle: int = 8):
+        if skin <= 0:
+            raise ValueError(f"neighbour skin must be > 0 m, got {skin}")
+        xp = backend.xp
+        self.be = backend
+        self.skin = float(skin)
+        self.H = history_width
+        self.resort_every = int(resort_every)
+        self.max_cells_per_particle = max_cells_per_particle
+        self.rebuilds = 0
+        self.n = n
+        self.start = xp.zeros(n + 1, dtype=np.int64)
+        self.j = xp.zeros(0, dtype=np.int32)
+        self.hist = xp.zeros((0, history_width))
+        self.touch = xp.zeros(0, dtype=np.int8)
+        self.x_ref = xp.zeros((n, 3))
+        self._disp2 = xp.zeros(n)
+        self._counts = xp.zeros(n, dtype=np.int64)
+        self._key = xp.zeros(n, dtype=np.int64)
+        self._identity = xp.arange(n, dtype=np.int64)
+        self.valid = False
+        self.lo = np.zeros(3)
+        self.hi = np.zeros(3)
+
+    def max_displacement2(self, x) -> float:
+        displacement_body(self.be, self.n, x, self.x_ref, self._disp2)
+        return float(self._disp2.max()) if self.n else 0.0
+
+    def needs_rebuild(self, x) -> bool:
+        return (not self.valid) or self.max_displacement2(x) > (0.5 * self.skin) ** 2
+
+    def build(self, x, r_max: float, lo: np.ndarray, hi: np.ndarray):
+        """First half of a rebuild: bin particles into cells; returns the cell order.
+
+        ``order[k]`` is the k-th particle in cell order.  To re-sort, the caller applies
+        it to every per-particle array (new i = old order[i]) and then calls
+        :meth:`finish_build` with ``resorted=True``.
+        """
+        be, xp, n = self.be, self.be.xp, self.n
+        cell = 2.0 * r_max + self.skin
+        span = np.maximum(np.asarray(hi) - np.asarray(lo), cell)
+        dims = np.maximum(np.floor(span / cell).astype(np.int64), 1)
+        # cap the grid for dilute systems: coarser cells, same correctness
+        while dims.prod() > max(self.max_cells_per_particle * n, 64):
+            cell *= 1.26
+            dims = np.maximum(np.floor(span / cell).astype(np.int64), 1)
+        self.lo = np.asarray(lo, dtype=np.float64)
+        self.hi = np.asarray(hi, dtype=np.float64)
+        self.cell_size = cell
+        self._inv_cell = 1.0 / cell
+        self._dims_h = dims
+        self._dims = xp.asarray(dims.astype(np.int64))
+        self._lo = xp.asarray(self.lo)
+        cell_key_body(be, n, x, self._lo, self._inv_cell, self._dims, n, self._key)
+        return xp.argsort(self._key)
+
+    def finish_build(self, x, radius, order, resorted: bool):
+        """Second half of a rebuild: cell ranges, count, scan, fill (history carried)."""
+        be, xp, n = self.be, self.be.xp, self.n
+        ncell = int(self._dims_h.prod())
+        sorted_key = self._key[order]
+        if resorted:  # particle order == cell order now; old list addressed via order
+            cell_particles, old_of_new = self._identity, order
+        else:
+            cell_particles, old_of_new = order, self._identity
+        cell_of_sorted = sorted_key // n
+        cell_start = xp.searchsorted(cell_of_sorted, xp.arange(ncell + 1, dtype=np.int64))
+        args = (x, radius, self.skin, self._lo, self._inv_cell, self._dims, cell_start,
+                cell_particles)
+        neighbor_pass_body(be, n, *args, 0, self.start, self.j, self.hist, self.touch,
+                           self.start, self.j, self.hist, self.touch, old_of_new, self._counts)
+        new_start = xp.zeros(n + 1, dtype=np.int64)
+        new_start[1:] = xp.cumsum(self._counts)
+        m = int(new_start[-1])
+        new_j = xp.zeros(m, dtype=np.int32)
+        new_hist = xp.zeros((m, self.H))
+        new_touch = xp.zeros(m, dtype=np.int8)
+        neighbor_pass_body(be, n, *args, 1, new_start, new_j, new_hist, new_touch,
+                           self.start, self.j, self.hist, self.touch, old_of_new, self._counts)
+        self.start, self.j, self.hist, self.touch = new_start, new_j, new_hist, new_touch
+        self.x_ref[...] = x
+        self.valid = True
+        self.rebuilds += 1
+
+    @property
+    def pairs(self) -> int:
+        return int(self.j.shape[0])
+
+    def nbytes(self) -> int:
+        return int(self.start.nbytes + self.j.nbytes + self.hist.nbytes + self.touch.nbytes
+                   + self.x_ref.nbytes + self._disp2.nbytes + self._counts.nbytes
+                   + self._key.nbytes + self._identity.nbytes)

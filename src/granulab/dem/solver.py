@@ -1,0 +1,153 @@
+"""DEM model and solver: ``DEMModel.state()`` allocates, ``DEMSolver.step(state, dt)``
+advances one velocity-Verlet step (DESIGN.md principle 4: no I/O in the solver)."""
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..backend import Backend
+from ..errors import SimulationDiverged
+from .contact.registry import history_width
+from .forces import dem_force_body
+from .integrator import kick_body, kick_drift_body
+from .materials import Material
+from .mesh_walls import MeshSet
+from .state import ParticleState
+from .walls import WallSet
+
+log = logging.getLogger(__name__)
+
+
+@dataclass
+class DEMModel:
+    """Everything the DEM needs besides the particle state.
+
+    pp : (n_mat, n_mat, PAIR_WIDTH) pair table; models : (normal, tangential, rolling)
+    ids; gravity (3,) [m/s^2]; walls : WallSet; domain_lo/hi (3,) [m]: a particle
+    outside stops the run; skin [m]: neighbour-list skin; resort_every: re-sort the
+    particles by cell every that many rebuilds.
+    """
+
+    materials: list[Material]
+    pp: np.ndarray
+    models: tuple[int, int, int]
+    walls: WallSet
+    domain_lo: np.ndarray
+    domain_hi: np.ndarray
+    gravity: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, -9.81]))
+    skin: float = 1e-4
+    resort_every: int = 10
+    meshes: MeshSet | None = None
+
+    @property
+    def history_width(self) -> int:
+        return history_width(self.models[2])
+
+    def state(self, backend: Backend, n: int) -> ParticleState:
+        return ParticleState(backend, n, len(self.walls), self.history_width, self.skin,
+                             self.resort_every, mesh=self.meshes is not None and len(self.meshes) > 0)
+
+
+class DEMSolver:
+    """Velocity Verlet + cell-list neighbours + gathered contact forces."""
+
+    def __init__(self, model: DEMModel, backend: Backend):
+        self.model = model
+        self.be = backend
+        xp = backend.xp
+        self.pp = xp.asarray(model.pp)
+        self.models = xp.asarray(np.array(model.models, dtype=np.int32))
+        self.gravity = xp.asarray(np.asarray(model.gravity, dtype=np.float64))
+        self._upload_walls()
+        self.forces_ready = False
+
+    def _upload_walls(self) -> None:
+        xp = self.be.xp
+        w = self.model.walls
+        self.wall_type = xp.asarray(w.type)
+        self.wall_params = xp.asarray(w.params)
+        self.wall_kin = xp.asarray(w.kin)
+        self.wall_mat = xp.asarray(w.material)
+        m = self.model.meshes or MeshSet([], 1.0, 1.0)
+        self.tri = xp.asarray(m.tri)
+        self.tri_wall = xp.asarray(m.tri_wall)
+        self.m_lo = xp.asarray(m.lo)
+        self.m_inv_cell = float(m.inv_cell)
+        self.m_dims = xp.asarray(np.asarray(m.dims, dtype=np.int64))
+        self.m_cell_start = xp.asarray(m.cell_start)
+        self.m_tri_index = xp.asarray(m.tri_index)
+
+    # ------------------------------------------------------------------------------
+    def rebuild_neighbors(self, state: ParticleState) -> None:
+        """Bin, optionally re-sort, rebuild the contact list; check for blow-up."""
+        xp = self.be.xp
+        nl = state.contacts
+        if state.n == 0:
+            nl.valid = True
+            return
+        lo = self.be.to_host(xp.min(state.x, axis=0))
+        hi = self.be.to_host(xp.max(state.x, axis=0))
+        if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))):
+            bad = self.be.to_host(xp.any(~xp.isfinite(state.x), axis=1))
+            k = int(np.argmax(bad))
+            raise SimulationDiverged(
+                f"non-finite particle position at t = {state.time:.6g} s (step "
+                f"{state.step_count}): particle id {int(self.be.to_host(state.pid)[k])}; "
+                "the time step is probably too large for the forces (contact or drag)")
+        dlo, dhi = self.model.domain_lo, self.model.domain_hi
+        if np.any(lo < dlo) or np.any(hi > dhi):
+            xh = self.be.to_host(state.x)
+            out = np.any((xh < dlo) | (xh > dhi), axis=1)
+            k = int(np.argmax(out))
+            pid = int(self.be.to_host(state.pid)[k])
+            vk = self.be.to_host(state.v)[k]
+            raise SimulationDiverged(
+                f"{int(out.sum())} particle(s) left the domain {dlo.tolist()}..{dhi.tolist()} m "
+                f"at t = {state.time:.6g} s (step {state.step_count}); e.g. particle id {pid} "
+                f"at {xh[k].tolist()} m with velocity {vk.tolist()} m/s. Check the walls "
+                "enclose the particles, and the time step and forces")
+        r_max = float(xp.max(state.radius))
+        order = nl.build(state.x, r_max, lo, hi)
+        resort = nl.resort_every > 0 and nl.rebuilds % nl.resort_every == 0
+        if resort:
+            state.permute(order)
+        nl.finish_build(state.x, state.radius, order, resort)
+
+    def compute_forces(self, state: ParticleState, dt: float) -> None:
+        nl = state.contacts
+        dem_force_body(self.be, state.n, state.x, state.v, state.w, state.radius, state.mass,
+                       state.inertia, state.material, state.force, state.torque, state.f_ext,
+                       nl.start, nl.j, nl.hist, nl.touch, state.coll, self.pp, self.models,
+                       dt, self.gravity, self.wall_type, self.wall_params, self.wall_kin,
+                       self.wall_mat, state.hist_w, state.touch_w, state.wall_tally,
+                       self.tri, self.tri_wall, self.m_lo, self.m_inv_cell, self.m_dims,
+                       self.m_cell_start, self.m_tri_index, state.slot_tri, state.hist_m)
+
+    def initialize(self, state: ParticleState, dt: float) -> None:
+        """Forces at the initial positions (needed by the first half kick)."""
+        if not state.contacts.valid:
+            self.rebuild_neighbors(state)
+        self.compute_forces(state, dt)
+        self.forces_ready = True
+
+    def step(self, state: ParticleState, dt: float) -> None:
+        """Advance ``state`` by one time step ``dt`` [s]."""
+        if not self.forces_ready:
+            self.initialize(state, dt)
+        be = self.be
+        kick_drift_body(be, state.n, state.x, state.v, state.w, state.force, state.torque,
+                        state.mass, state.inertia, state.fixed, dt)
+        moved = self.model.walls.advance(dt)
+        if self.model.meshes is not None:
+            moved = self.model.meshes.advance(dt, self.model.walls.kin) or moved
+        if moved:
+            self._upload_walls()
+        if state.contacts.needs_rebuild(state.x):
+            self.rebuild_neighbors(state)
+        self.compute_forces(state, dt)
+        kick_body(be, state.n, state.v, state.w, state.force, state.torque, state.mass,
+                  state.inertia, state.fixed, dt)
+        state.time += dt
+        state.step_count += 1

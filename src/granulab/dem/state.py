@@ -1,0 +1,139 @@
+"""Particle state: structure of arrays on the backend's device, SI units.
+
+Per-particle arrays (N = number of particles, n_w = number of walls, H = history width):
+
+=============== ============ =======================================================
+x, v, w         (N, 3)       position [m], velocity [m/s], angular velocity [rad/s]
+force, torque   (N, 3)       total force [N] / torque [N m] of the last evaluation
+f_ext           (N, 3)       external force [N] (drag, pressure gradient: coupling)
+radius          (N,)         [m] (polydisperse)
+mass, inertia   (N,)         [kg], [kg m^2] (solid sphere: 2/5 m r^2)
+material        (N,) int32   material index into the pair table
+fixed           (N,) int8    1 = not integrated
+pid             (N,) int64   stable particle id (survives re-sorting and removal)
+coll            (N, 2)       particle-particle collisions: count, sum impact speed
+liquid          (N,)         liquid mass on the particle [kg] (spray issues)
+temperature     (N,)         [K] (heat transfer issue)
+residence       (N, 4)       residence-time accumulators (analytics issue)
+hist_w          (N, n_w, H)  particle-wall tangential (+ rolling) spring
+touch_w         (N, n_w)     int8 particle-wall contact flag
+wall_tally      (N, n_w, 3)  per wall: impacts, sum impact speed, current normal force
+slot_tri        (N, S) int32 triangle of each mesh-contact history slot (-1 = free)
+hist_m          (N, S, H)    mesh-contact springs (S = MESH_SLOTS, 0 if no mesh)
+=============== ============ =======================================================
+
+The contact list with its history (:class:`~granulab.dem.neighbors.NeighborList`) is
+part of the state too: an exact restart needs it.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from ..backend import Backend
+from .mesh_walls import MESH_SLOTS
+from .neighbors import NeighborList
+
+FIELDS_3 = ("x", "v", "w", "force", "torque", "f_ext")
+FIELDS_1 = ("radius", "mass", "inertia", "liquid", "temperature")
+FIELDS_INT = {"material": np.int32, "fixed": np.int8, "pid": np.int64}
+
+
+class ParticleState:
+    """All per-particle arrays plus the contact list (see module docstring)."""
+
+    def __init__(self, backend: Backend, n: int, n_walls: int, history_width: int,
+                 skin: float, resort_every: int = 10, mesh: bool = False):
+        xp = backend.xp
+        self.be = backend
+        self.n = n
+        self.n_walls = n_walls
+        self.H = history_width
+        for name in FIELDS_3:
+            setattr(self, name, xp.zeros((n, 3)))
+        for name in FIELDS_1:
+            setattr(self, name, xp.zeros(n))
+        for name, dt in FIELDS_INT.items():
+            setattr(self, name, xp.zeros(n, dtype=dt))
+        self.coll = xp.zeros((n, 2))
+        self.residence = xp.zeros((n, 4))
+        nw = max(n_walls, 1)
+        self.hist_w = xp.zeros((n, nw, history_width))
+        self.touch_w = xp.zeros((n, nw), dtype=np.int8)
+        self.wall_tally = xp.zeros((n, nw, 3))
+        ns = MESH_SLOTS if mesh else 0
+        self.slot_tri = xp.full((n, ns), -1, dtype=np.int32)
+        self.hist_m = xp.zeros((n, ns, history_width))
+        self.contacts = NeighborList(backend, n, history_width, skin, resort_every)
+        self.time = 0.0
+        self.step_count = 0
+
+    # --- per-particle array bookkeeping ---------------------------------------------
+    def particle_array_names(self) -> list[str]:
+        return [*FIELDS_3, *FIELDS_1, *FIELDS_INT, "coll", "residence", "hist_w",
+                "touch_w", "wall_tally", "slot_tri", "hist_m"]
+
+    def permute(self, order) -> None:
+        """Reorder every per-particle array: new i = old order[i] (re-sorting)."""
+        for name in self.particle_array_names():
+            a = getattr(self, name)
+            setattr(self, name, a[order])
+        nl = self.contacts
+        nl.x_ref = nl.x_ref[order]
+
+    def set_particles(self, positions, radii, density, material=None, velocities=None,
+                      pids=None) -> None:
+        """Fill from host arrays: positions (N,3) [m], radii (N,) [m], density (N,) or
+        scalar [kg/m^3]; solid spheres."""
+        xp = self.be.xp
+        r = np.asarray(radii, dtype=np.float64)
+        rho = np.broadcast_to(np.asarray(density, dtype=np.float64), r.shape)
+        m = rho * 4.0 / 3.0 * np.pi * r ** 3
+        self.x[...] = xp.asarray(np.asarray(positions, dtype=np.float64))
+        self.radius[...] = xp.asarray(r)
+        self.mass[...] = xp.asarray(m)
+        self.inertia[...] = xp.asarray(0.4 * m * r ** 2)
+        if material is not None:
+            self.material[...] = xp.asarray(np.asarray(material, dtype=np.int32))
+        if velocities is not None:
+            self.v[...] = xp.asarray(np.asarray(velocities, dtype=np.float64))
+        self.pid[...] = xp.asarray(np.arange(self.n, dtype=np.int64) if pids is None
+                                   else np.asarray(pids, dtype=np.int64))
+        self.contacts.valid = False
+
+    # --- derived quantities ------------------------------------------------------------
+    def kinetic_energy(self) -> float:
+        """Translational + rotational kinetic energy [J]."""
+        xp = self.be.xp
+        return float(0.5 * xp.sum(self.mass * xp.sum(self.v ** 2, axis=1))
+                     + 0.5 * xp.sum(self.inertia * xp.sum(self.w ** 2, axis=1)))
+
+    def nbytes(self) -> int:
+        """Device memory held by the state [bytes]."""
+        total = sum(int(getattr(self, n).nbytes) for n in self.particle_array_names())
+        return total + self.contacts.nbytes()
+
+    def to_host(self) -> dict[str, np.ndarray]:
+        """Every array (and the contact list) as NumPy, for checkpoints and output."""
+        be = self.be
+        d = {name: be.to_host(getattr(self, name)) for name in self.particle_array_names()}
+        nl = self.contacts
+        d.update({"nl_start": be.to_host(nl.start), "nl_j": be.to_host(nl.j),
+                  "nl_hist": be.to_host(nl.hist), "nl_touch": be.to_host(nl.touch),
+                  "nl_x_ref": be.to_host(nl.x_ref)})
+        return d
+
+    def load_host(self, d: dict[str, np.ndarray], time: float, step: int,
+                  contacts_valid: bool) -> None:
+        """Inverse of :meth:`to_host` (exact restart)."""
+        xp = self.be.xp
+        for name in self.particle_array_names():
+            setattr(self, name, xp.asarray(d[name]))
+        nl = self.contacts
+        nl.start = xp.asarray(d["nl_start"])
+        nl.j = xp.asarray(d["nl_j"])
+        nl.hist = xp.asarray(d["nl_hist"])
+        nl.touch = xp.asarray(d["nl_touch"])
+        nl.x_ref = xp.asarray(d["nl_x_ref"])
+        nl.valid = contacts_valid
+        self.time = time
+        self.step_count = step

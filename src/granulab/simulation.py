@@ -1,0 +1,262 @@
+"""The run loop: clock, stop criteria, output, checkpoints (DESIGN.md principle 4, 7).
+
+``Simulation(case).run(until=...)`` and ``granulab run case.toml`` do the same thing.
+The solver never does I/O; this class schedules it:
+
+* every ``run.output_interval``: a stats row (results.h5 series + stats.csv), a particle
+  snapshot (results.h5 + particles/particles_<k>.vtp in particles.pvd);
+* every ``run.checkpoint_interval``: an exact checkpoint (all state, contact history,
+  wall positions, RNG), the last ``run.checkpoints_kept`` kept;
+* Ctrl-C (SIGINT) or SIGTERM: finish the current step, write a checkpoint, stop;
+* a blow-up (NaN, particles leaving the domain): stop with the diagnosis; the last
+  good checkpoint is kept.
+
+Every file is written atomically.  ``resume=DIR`` continues from the last checkpoint of
+``DIR``; on the CPU the continuation is bit-identical to an uninterrupted run.
+"""
+from __future__ import annotations
+
+import csv
+import io as _io
+import logging
+import math
+import signal
+import time as _time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from .backend import get_backend
+from .config import Case, dump_case, load_case
+from .dem.build import build_dem
+from .dem.solver import DEMSolver
+from .errors import SimulationDiverged
+from .io import (PvdSeries, ResultsStore, atomic_write_text, load_latest_checkpoint,
+                 save_checkpoint, write_vtp)
+from .io.checkpoint import CheckpointNotFoundError
+
+log = logging.getLogger(__name__)
+
+
+@dataclass
+class RunSummary:
+    """What a run did (returned by :meth:`Simulation.run`)."""
+
+    out_dir: Path
+    time: float
+    steps: int
+    wall_seconds: float
+    particle_steps_per_s: float
+    interrupted: bool = False
+
+
+class Simulation:
+    """Owns one case's model, state and solver, and its results directory."""
+
+    def __init__(self, case: Case | str | Path, out_dir: str | Path | None = None,
+                 device: str | None = None, resume: str | Path | None = None):
+        if not isinstance(case, Case):
+            case = load_case(case)
+        self.case = case
+        self.backend = get_backend(device or case.run.device)
+        self.out_dir = Path(resume or out_dir or f"results/{case.case.name}")
+        self.resuming = resume is not None
+        self.dt = case.run.dt
+        self.model, self.state, self.rng = build_dem(case, self.backend)
+        self.solver = DEMSolver(self.model, self.backend)
+        self.n_output = max(1, round(case.run.output_interval / self.dt))
+        self.n_checkpoint = max(1, round(case.run.checkpoint_interval / self.dt))
+        self.snapshot_index = 0
+        self._stop_requested = False
+        self._store: ResultsStore | None = None
+        self._pvd: PvdSeries | None = None
+        self._log_handler: logging.Handler | None = None
+
+    @classmethod
+    def from_toml(cls, path: str | Path, **kw) -> "Simulation":
+        return cls(load_case(path), **kw)
+
+    # ------------------------------------------------------------------ results dir
+    def _open_outputs(self) -> None:
+        d = self.out_dir
+        (d / "particles").mkdir(parents=True, exist_ok=True)
+        self._log_handler = logging.FileHandler(d / "log.txt", mode="a" if self.resuming else "w")
+        self._log_handler.setFormatter(logging.Formatter("%(asctime)s %(levelname)s %(name)s: %(message)s"))
+        logging.getLogger("granulab").addHandler(self._log_handler)
+        logging.getLogger("granulab").setLevel(logging.INFO)
+        if self.resuming:
+            ck = load_latest_checkpoint(d)
+            self._restore(ck)
+            log.info("resumed from checkpoint step %d, t = %.6g s", ck.step, ck.time)
+        else:
+            atomic_write_text(d / "case.toml", dump_case(self.case))
+        t0 = self.state.time
+        if self.case.output.hdf5:
+            self._store = ResultsStore(d / "results.h5", mode="a" if self.resuming else "w")
+            if self.resuming:
+                self._store.truncate_after(t0)
+            else:
+                self._store.set_case_toml(dump_case(self.case))
+        if self.case.output.vtk:
+            self._pvd = PvdSeries(d / "particles.pvd", mode="a" if self.resuming else "w",
+                                  restart_time=t0 if self.resuming else None)
+        if self.resuming:
+            self._truncate_csv(d / "stats.csv", t0)
+
+    def _close_outputs(self) -> None:
+        if self._store is not None:
+            self._store.close()
+            self._store = None
+        if self._log_handler is not None:
+            logging.getLogger("granulab").removeHandler(self._log_handler)
+            self._log_handler.close()
+            self._log_handler = None
+
+    @staticmethod
+    def _truncate_csv(path: Path, t: float) -> None:
+        if not path.exists():
+            return
+        rows = list(csv.reader(path.read_text().splitlines()))
+        if not rows:
+            return
+        kept = [rows[0]] + [r for r in rows[1:] if r and float(r[0]) < t - 1e-15]
+        buf = _io.StringIO()
+        csv.writer(buf).writerows(kept)
+        atomic_write_text(path, buf.getvalue())
+
+    # ------------------------------------------------------------------ stats, snapshots
+    def stats(self) -> dict[str, float]:
+        """One row of bulk statistics of the current state."""
+        xp, st = self.backend.xp, self.state
+        row = {"time": st.time, "particles": float(st.n)}
+        if st.n:
+            speed = xp.sqrt(xp.sum(st.v ** 2, axis=1))
+            row.update({
+                "kinetic_energy": st.kinetic_energy(),
+                "mean_speed": float(xp.mean(speed)),
+                "max_speed": float(xp.max(speed)),
+                "bed_height": float(xp.max(st.x[:, 2] + st.radius)),
+                "mean_z": float(xp.mean(st.x[:, 2])),
+                "contacts": float(xp.sum(st.contacts.touch)) if st.contacts.touch.size else 0.0,
+                "collisions": float(xp.sum(st.coll[:, 0])),
+            })
+            for k, name in enumerate(self.model.walls.names):
+                row[f"wall_force[{name}]"] = float(xp.sum(st.wall_tally[:, k, 2]))
+                row[f"wall_impacts[{name}]"] = float(xp.sum(st.wall_tally[:, k, 0]))
+        return row
+
+    def _write_output(self) -> None:
+        st = self.state
+        row = self.stats()
+        path = self.out_dir / "stats.csv"
+        new = not path.exists()
+        text = "" if new else path.read_text()
+        buf = _io.StringIO()
+        w = csv.writer(buf)
+        if new:
+            w.writerow(list(row))
+        w.writerow([f"{v:.10g}" for v in row.values()])
+        atomic_write_text(path, text + buf.getvalue())
+        if self._store is not None:
+            self._store.append_series("dem", st.time, {k: v for k, v in row.items() if k != "time"})
+        host = {n: self.backend.to_host(getattr(st, n)) for n in ("x", "v", "w", "radius", "pid", "material")}
+        if self._store is not None:
+            self._store.write_snapshot("particles", st.time, host)
+            self._store.flush()
+        if self._pvd is not None:
+            k = int(round(st.time / self.case.run.output_interval))
+            f = self.out_dir / "particles" / f"particles_{k:06d}.vtp"
+            write_vtp(f, host["x"], {"velocity": host["v"], "angular_velocity": host["w"],
+                                     "radius": host["radius"], "id": host["pid"],
+                                     "material": host["material"]}, time=st.time)
+            self._pvd.add(st.time, f)
+
+    # ------------------------------------------------------------------ checkpoints
+    def checkpoint(self) -> Path:
+        st = self.state
+        arrays = st.to_host()
+        arrays["wall_params"] = self.model.walls.params
+        arrays["wall_kin"] = self.model.walls.kin
+        meta = {"rebuilds": st.contacts.rebuilds, "contacts_valid": st.contacts.valid,
+                "rng": self.rng.bit_generator.state, "dt": self.dt}
+        return save_checkpoint(self.out_dir, st.step_count, st.time, arrays, meta,
+                               keep=self.case.run.checkpoints_kept)
+
+    def _restore(self, ck) -> None:
+        st = self.state
+        st.load_host(ck.arrays, ck.time, ck.step, bool(ck.meta["contacts_valid"]))
+        st.n = st.x.shape[0]
+        st.contacts.n = st.n
+        st.contacts.rebuilds = int(ck.meta["rebuilds"])
+        self.model.walls.params[...] = ck.arrays["wall_params"]
+        self.model.walls.kin[...] = ck.arrays["wall_kin"]
+        self.solver._upload_walls()
+        self.rng.bit_generator.state = ck.meta["rng"]
+        self.solver.forces_ready = True  # forces of the last step are in the state
+
+    # ------------------------------------------------------------------ run
+    def _on_signal(self, signum, _frame) -> None:
+        log.warning("signal %d received: checkpointing and stopping after this step", signum)
+        self._stop_requested = True
+
+    def run(self, until: float | None = None,
+            progress: Callable[[float, float, int, float], None] | None = None) -> RunSummary:
+        """Advance to ``until`` (default ``run.end_time``) [s]; returns a :class:`RunSummary`."""
+        end = float(until if until is not None else self.case.run.end_time)
+        self._open_outputs()
+        st, dt = self.state, self.dt
+        n_end = int(math.floor(end / dt + 1e-9))
+        old = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+        try:
+            for s in old:
+                signal.signal(s, self._on_signal)
+        except ValueError:  # not in the main thread
+            old = {}
+        t_wall0 = _time.perf_counter()
+        steps0 = st.step_count
+        interrupted = False
+        try:
+            if not self.resuming:
+                self.solver.initialize(st, dt)
+                self._write_output()
+                self.checkpoint()
+            while st.step_count < n_end:
+                self.solver.step(st, dt)
+                k = st.step_count
+                st.time = k * dt  # no drift of the clock over millions of steps
+                if k % self.n_output == 0:
+                    self._write_output()
+                if k % self.n_checkpoint == 0:
+                    self.checkpoint()
+                if progress is not None and (k % 50 == 0 or k == n_end):
+                    el = _time.perf_counter() - t_wall0
+                    progress(st.time, end, k, st.n * (k - steps0) / max(el, 1e-9))
+                if self._stop_requested:
+                    self.checkpoint()
+                    interrupted = True
+                    break
+        except SimulationDiverged as err:
+            log.error("run stopped: %s (last checkpoint kept in %s)", err,
+                      self.out_dir / "checkpoints")
+            raise
+        finally:
+            for s, h in old.items():
+                signal.signal(s, h)
+            if not interrupted and st.step_count >= n_end and st.step_count % self.n_checkpoint:
+                try:
+                    self.checkpoint()
+                except Exception:  # pragma: no cover - best effort at the end
+                    log.exception("final checkpoint failed")
+            self._close_outputs()
+        el = _time.perf_counter() - t_wall0
+        return RunSummary(self.out_dir, st.time, st.step_count, el,
+                          st.n * (st.step_count - steps0) / max(el, 1e-9), interrupted)
+
+
+def latest_checkpoint_time(out_dir: str | Path) -> float | None:
+    try:
+        return load_latest_checkpoint(out_dir).time
+    except CheckpointNotFoundError:
+        return None

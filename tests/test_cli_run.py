@@ -1,0 +1,161 @@
+"""CLI behaviour: bad input -> exit 2 naming the key, nothing written; exact restart."""
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from granulab.cli import CASES_DIR
+
+GRANULAB = [sys.executable, "-m", "granulab.cli"]
+
+BASE = """
+[case]
+name = "tiny"
+[run]
+end_time = 0.004
+dt = {dt}
+max_impact_velocity = 1.0
+output_interval = 0.001
+checkpoint_interval = 0.001
+[domain]
+lo = [-0.001, -0.001, -0.001]
+hi = [0.011, 0.011, 0.021]
+[dem]
+normal = "{normal}"
+[[materials]]
+name = "glass"
+density = 2500.0
+youngs_modulus = 5.0e6
+poisson_ratio = 0.3
+[[interactions]]
+materials = ["glass", "glass"]
+restitution = 0.9
+friction = 0.3
+rolling_friction = 0.05
+[[walls]]
+name = "box"
+type = "box"
+lo = [0.0, 0.0, 0.0]
+hi = [0.01, 0.01, 0.02]
+material = "glass"
+[[particles]]
+material = "glass"
+count = 40
+size = {{ kind = "mono", diameter = {diameter} }}
+region = {{ type = "box", lo = [0.0, 0.0, 0.0], hi = [0.01, 0.01, 0.02] }}
+"""
+
+
+def write_case(tmp_path, **kw) -> Path:
+    vals = {"dt": 1e-5, "normal": "hertz", "diameter": 2e-3}
+    vals.update(kw)
+    p = tmp_path / "case.toml"
+    p.write_text(BASE.format(**vals))
+    return p
+
+
+def run_cli(*args, **kw):
+    return subprocess.run([*GRANULAB, *map(str, args)], capture_output=True, text=True,
+                          timeout=kw.pop("timeout", 600), **kw)
+
+
+@pytest.mark.parametrize("mutate, key_words", [
+    ({"dt": 1e-3}, ["dt", "largest allowed", "contact"]),
+    ({"normal": "hooke"}, ["dem.normal", "hertz", "linear"]),
+    ({"diameter": -2e-3}, ["particles.0.size.diameter", "greater than 0"]),
+])
+def test_bad_input_exit_2_and_nothing_written(tmp_path, mutate, key_words):
+    case = write_case(tmp_path, **mutate)
+    out = tmp_path / "out"
+    r = run_cli("run", case, "--out", out)
+    assert r.returncode == 2, r.stderr
+    msg = " ".join(r.stderr.split())
+    assert str(case.name) in msg
+    for w in key_words:
+        assert w in msg, (w, msg)
+    assert not out.exists()
+
+
+def test_missing_material_pair_and_unknown_key(tmp_path):
+    text = write_case(tmp_path).read_text()
+    text = text.replace('material = "glass"\n[[particles]]', 'material = "steel"\n[[particles]]')
+    text += '\n[[materials]]\nname = "steel"\ndensity = 7800.0\nyoungs_modulus = 5e6\npoisson_ratio = 0.3\n'
+    (tmp_path / "pair.toml").write_text(text)
+    r = run_cli("run", tmp_path / "pair.toml", "--out", tmp_path / "o1")
+    assert r.returncode == 2
+    assert "missing material pair" in r.stderr and "steel" in r.stderr
+    (tmp_path / "key.toml").write_text(write_case(tmp_path).read_text().replace("[run]", "[run]\nend_tme = 1.0"))
+    r = run_cli("run", tmp_path / "key.toml", "--out", tmp_path / "o2")
+    assert r.returncode == 2 and "run.end_tme" in r.stderr and "unknown key" in r.stderr
+    r = run_cli("run", tmp_path / "nope.toml", "--out", tmp_path / "o3")
+    assert r.returncode == 2 and "not found" in r.stderr
+    (tmp_path / "bad.toml").write_text("[run\nend_time = 1")
+    r = run_cli("run", tmp_path / "bad.toml", "--out", tmp_path / "o4")
+    assert r.returncode == 2 and "TOML" in r.stderr
+    assert not any((tmp_path / f"o{k}").exists() for k in range(1, 5))
+
+
+def _final_state(out: Path) -> dict:
+    from granulab.io import load_latest_checkpoint
+
+    ck = load_latest_checkpoint(out)
+    o = np.argsort(ck.arrays["pid"])
+    return {"time": ck.time, "step": ck.step, **{k: ck.arrays[k][o] for k in ("x", "v", "w")}}
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGKILL])
+def test_interrupted_run_resumes_bit_identically(tmp_path, sig):
+    case = write_case(tmp_path)
+    ref = tmp_path / "ref"
+    r = run_cli("run", case, "--out", ref)
+    assert r.returncode == 0, r.stderr
+    a = _final_state(ref)
+
+    out = tmp_path / "int"
+    env = dict(os.environ)
+    p = subprocess.Popen([*GRANULAB, "run", str(case), "--out", str(out)], env=env,
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    # wait until at least two checkpoints exist, then interrupt mid-run
+    deadline = time.time() + 300
+    while time.time() < deadline:
+        ck = out / "checkpoints"
+        if ck.exists() and len(list(ck.glob("ckpt_*.npz"))) >= 2:
+            break
+        time.sleep(0.05)
+    p.send_signal(sig)
+    p.communicate(timeout=300)
+    if sig == signal.SIGINT and p.returncode == 0:
+        pytest.skip("run finished before the signal arrived")  # pragma: no cover
+    r = run_cli("run", "--resume", out)
+    assert r.returncode == 0, r.stderr
+    b = _final_state(out)
+    assert a["step"] == b["step"]
+    for k in ("x", "v", "w"):
+        assert np.array_equal(a[k], b[k]), k
+
+
+@pytest.mark.parametrize("name", [p.relative_to(CASES_DIR).with_suffix("").as_posix()
+                                  for p in sorted(CASES_DIR.rglob("*.toml"))])
+def test_every_shipped_case_runs_a_few_steps(tmp_path, name):
+    from granulab.config import load_case
+    from granulab.simulation import Simulation
+
+    case = load_case(CASES_DIR / f"{name}.toml")
+    # reduced size for CI: fewer particles, a few steps
+    for blk in case.particles:
+        blk.count = min(blk.count, 200)
+    case.run.output_interval = case.run.dt * 5
+    case.run.checkpoint_interval = case.run.dt * 10
+    sim = Simulation(case, out_dir=tmp_path / "out", device="cpu")
+    s = sim.run(until=case.run.dt * 10)
+    assert s.steps == 10
+    assert np.all(np.isfinite(sim.state.x))
+    assert (tmp_path / "out" / "particles.pvd").exists()
+    assert (tmp_path / "out" / "results.h5").exists()

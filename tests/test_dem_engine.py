@@ -1,0 +1,148 @@
+"""Tier 3-4: conservation, neighbour search vs brute force, CPU vs CUDA simulator."""
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from dem_setup import make_system
+
+from granulab.backend import get_backend
+from granulab.dem.neighbors import NeighborList
+from granulab.geometry.primitives import Box
+
+HERE = Path(__file__).resolve().parent
+
+
+def test_elastic_frictionless_gas_conserves_energy():
+    # e = 1, mu = 0, no gravity: the only energy is kinetic + Hertz elastic; velocity
+    # Verlet is symplectic, so the error stays bounded at O((dt/t_c)^2) ~ 1e-4 with
+    # ~40 steps per contact; the issue requires 1e-3 over 1e4 steps.
+    rng = np.random.default_rng(3)
+    n, R, L = 64, 1e-3, 0.016
+    g = np.stack(np.meshgrid(*[np.arange(4)] * 3, indexing="ij"), -1).reshape(-1, 3)
+    pos = (g + 0.5) * (L / 4) - L / 2 + rng.uniform(-1e-3, 1e-3, (n, 3))
+    vel = rng.normal(0.0, 0.5, (n, 3))
+    box = Box([-L / 2] * 3, [L / 2] * 3, side="inside")
+    _, st, sol = make_system(pos, R, walls=[box], restitution=1.0, friction=0.0,
+                             tangential="none", velocities=vel)
+    dt = 4e-6
+
+    def energy():
+        ke = st.kinetic_energy()
+        # elastic energy of particle and wall contacts: 2/5 k_n delta^(5/2)
+        from dem_setup import e_star
+        pe = 0.0
+        x = st.x
+        for i in range(n):
+            for j in range(i + 1, n):
+                d = np.linalg.norm(x[i] - x[j])
+                if d < 2 * R:
+                    k = 4 / 3 * e_star() * np.sqrt(R / 2)
+                    pe += 0.4 * k * (2 * R - d) ** 2.5
+            for a in range(3):
+                for s in (-1, 1):
+                    dw = L / 2 - s * x[i, a]
+                    if dw < R:
+                        k = 4 / 3 * e_star() * np.sqrt(R)
+                        pe += 0.4 * k * (R - dw) ** 2.5
+        return ke + pe
+
+    e0 = energy()
+    sol.initialize(st, dt)
+    collisions = 0
+    for _ in range(10_000):
+        sol.step(st, dt)
+    collisions = float(st.coll[:, 0].sum()) / 2
+    assert collisions > 50  # the test means something: many contacts happened
+    assert abs(energy() - e0) / e0 < 1e-3
+
+
+def _brute_pairs(x, r, skin):
+    d = np.linalg.norm(x[:, None, :] - x[None, :, :], axis=-1)
+    cut = r[:, None] + r[None, :] + skin
+    ii, jj = np.nonzero((d < cut) & ~np.eye(len(x), dtype=bool))
+    return set(zip(ii.tolist(), jj.tolist()))
+
+
+@pytest.mark.parametrize("resort", [False, True])
+def test_cell_list_equals_brute_force(resort):
+    be = get_backend("cpu")
+    rng = np.random.default_rng(7)
+    n = 600
+    r = rng.uniform(0.3e-3, 1.5e-3, n)  # polydisperse, size ratio 5
+    x = rng.uniform(0, 0.03, (n, 3))
+    skin = 0.2e-3
+    nl = NeighborList(be, n, 3, skin)
+    order = nl.build(x, r.max(), x.min(0), x.max(0))
+    if resort:
+        x, r = x[order], r[order]
+    nl.finish_build(x, r, order, resort)
+    got = set()
+    for i in range(n):
+        for k in range(nl.start[i], nl.start[i + 1]):
+            got.add((i, int(nl.j[k])))
+    assert got == _brute_pairs(x, r, skin)
+
+
+def test_history_survives_rebuild_and_resort():
+    # a sheared contact keeps its tangential spring when the list is rebuilt and the
+    # particles are re-sorted: compare with a run that never rebuilds (huge skin)
+    def run(skin, resort_every):
+        pos = [[0.0, 0.0, 0.0], [1.95e-3, 0.0, 0.0]] + [[0.01 + 0.003 * k, 0.01, 0.0] for k in range(6)]
+        vel = [[0, 0, 0], [0, 0.05, 0]] + [[0.3, 0, 0]] * 6
+        model, st, sol = make_system(pos, 1e-3, friction=0.5, velocities=vel, skin=skin)
+        st.contacts.resort_every = resort_every
+        st.fixed[0] = 1
+        for _ in range(400):
+            sol.step(st, 1e-6)
+        order = np.argsort(st.pid)
+        return st.v[order], st.contacts.rebuilds
+
+    v_ref, nb_ref = run(0.05, 0)
+    v_reb, nb_reb = run(2e-5, 1)
+    assert nb_reb > nb_ref + 3
+    np.testing.assert_allclose(v_reb, v_ref, rtol=0, atol=1e-12)
+
+
+def _small_case_arrays(device: str) -> dict:
+    code = f"""
+import json, sys, numpy as np
+sys.path.insert(0, {str(HERE)!r})
+from dem_setup import make_system
+from granulab.geometry.primitives import Box, Plane
+rng = np.random.default_rng(11)
+n = 24
+pos = rng.uniform(-4e-3, 4e-3, (n, 3)); pos[:, 2] = np.linspace(-3e-3, 6e-3, n)
+vel = rng.normal(0, 0.2, (n, 3))
+box = Box([-6e-3, -6e-3, -5e-3], [6e-3, 6e-3, 9e-3], side="inside")
+_, st, sol = make_system(pos, rng.uniform(0.6e-3, 1.0e-3, n), walls=[box], restitution=0.7,
+                         friction=0.4, rolling_friction=0.05, rolling="constant_torque",
+                         gravity=(0, 0, -9.81), velocities=vel, device={device!r})
+for _ in range(60):
+    sol.step(st, 2e-6)
+o = np.argsort(np.asarray(st.pid))
+print(json.dumps({{k: np.asarray(getattr(st, k))[o].tolist() for k in ("x", "v", "w")}}))
+"""
+    env = dict(os.environ)
+    if device == "cudasim":
+        env["NUMBA_ENABLE_CUDASIM"] = "1"
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
+                         timeout=600)
+    assert out.returncode == 0, out.stderr[-3000:]
+    return {k: np.array(v) for k, v in json.loads(out.stdout.strip().splitlines()[-1]).items()}
+
+
+@pytest.mark.cudasim
+def test_cpu_and_cuda_simulator_agree():
+    # Same body functions, same operation order: the only differences are the compilers'
+    # floating-point contractions; 1e-10 relative is the issue's bar.
+    cpu = _small_case_arrays("cpu")
+    sim = _small_case_arrays("cudasim")
+    for k in ("x", "v", "w"):
+        scale = np.abs(cpu[k]).max()
+        assert np.abs(cpu[k] - sim[k]).max() <= 1e-10 * scale, k
