@@ -162,3 +162,81 @@ def test_sphere_on_incline_rolls_or_slides(theta_deg, mu):
     else:
         expected = g * (math.sin(th) - mu * math.cos(th))
     assert a == pytest.approx(expected, rel=0.02)
+
+
+# ---------------------------------------------------------------------------------------
+# STL walls: face, edge and vertex contacts rebound as from the equivalent analytic wall
+def _rebound(walls, pos, vel, meshes=None):
+    m = sphere_mass(R)
+    t_c = hertz_contact_duration(m, R, e_star(), 1.0)
+    dt = t_c / 100
+    model, st, sol = make_system([pos], R, walls=walls, restitution=0.7, friction=0.3,
+                                 velocities=[vel])
+    if meshes is not None:
+        from granulab.dem.mesh_walls import MeshSet
+        from granulab.dem.state import ParticleState
+
+        model.meshes = MeshSet([(0, meshes, False)], margin=R, cell_hint=2.5 * R)
+        sol2 = type(sol)(model, sol.be)
+        st2 = model.state(sol.be, 1)
+        st2.set_particles(np.array([pos]), np.array([R]), 2500.0, velocities=np.array([vel]))
+        st, sol = st2, sol2
+        assert isinstance(st, ParticleState)
+    for _ in range(400):
+        sol.step(st, dt)
+    return np.array(st.v[0]), np.array(st.w[0]), float(st.wall_tally[0, 0, 0])
+
+
+@pytest.mark.parametrize("where", ["face", "edge", "vertex"])
+def test_stl_cube_face_edge_vertex_match_analytic(where, tmp_path):
+    from granulab.dem.build import MeshWallPrimitive
+    from granulab.geometry.mesh import TriangleMesh, box_mesh
+    from granulab.geometry.primitives import Cylinder, Disk
+    from granulab.io.stl import write_stl
+
+    L = 0.01  # cube [0, L]^3, particle outside, aimed obliquely at a face / edge / vertex
+    cube = box_mesh([0, 0, 0], [L, L, L])
+    path = write_stl(tmp_path / "cube.stl", cube.vertices)  # binary STL round trip
+    mesh = TriangleMesh.from_stl(path)
+    gap = 0.05 * R
+    if where == "face":   # hit the top face off the diagonal of its two triangles
+        p0, v0 = [0.3 * L, 0.6 * L, L + R + gap], [0.4, 0.0, -1.0]
+        analytic = [Plane([0, 0, L], [0, 0, 1])]
+    elif where == "edge":  # the top-front edge y = 0, z = L, along x
+        s = (R + gap) / math.sqrt(2)
+        p0, v0 = [0.5 * L, -s, L + s], [0.3, 1.0, -1.0]
+        analytic = [Cylinder([0, 0, L], [1, 0, 0], 1e-12, -1.0, 1.0, side="outside")]
+    else:                 # the vertex (L, L, L)
+        s = (R + gap) / math.sqrt(3)
+        p0, v0 = [L + s, L + s, L + s], [-1.0, -1.0, -0.8]
+        analytic = [Disk([L, L, L], [1, 1, 1], 1e-12)]
+    v_mesh, w_mesh, hits = _rebound([MeshWallPrimitive()], p0, v0, meshes=mesh)
+    v_ana, w_ana, _ = _rebound(analytic, p0, v0)
+    assert hits == 1.0  # exactly one contact: no double counting at shared edges/vertices
+    assert np.linalg.norm(v_mesh - np.array(v0)) > 0.5  # it did bounce
+    np.testing.assert_allclose(v_mesh, v_ana, rtol=0, atol=1e-6 * np.linalg.norm(v0))
+    np.testing.assert_allclose(w_mesh, w_ana, rtol=0, atol=1e-6 * np.linalg.norm(v0) / R)
+
+
+def test_particle_on_rotating_disk_reaches_surface_speed():
+    # A particle resting at radius r0 on a disk turning at Omega is dragged by friction
+    # until its contact point moves with the disk: centre speed Omega r0 (it sticks since
+    # mu g = 2.9 m/s^2 >> Omega^2 r0 = 0.4 m/s^2).  The rolling-resistance-free sphere
+    # on a rotating plate also spins; we check the centre's tangential speed to 2%.
+    from granulab.geometry.primitives import Disk
+
+    Om, r0, g = 2.0 * math.pi * 100 / 60 / 10, 0.01, 9.81  # 10 rpm
+    m = sphere_mass(R)
+    delta = (m * g / (4.0 / 3.0 * e_star() * math.sqrt(R))) ** (2.0 / 3.0)
+    disk = Disk([0, 0, 0], [0, 0, 1], 0.05)
+    _, st, sol = make_system([[r0, 0, R - delta]], R, walls=[disk], restitution=0.5,
+                             friction=0.3, rolling_friction=0.01, rolling="constant_torque",
+                             gravity=(0, 0, -g),
+                             wall_motion=[((0, 0, 0), (0, 0, Om), (0, 0, 0))])
+    dt = 5e-6
+    for _ in range(40000):
+        sol.step(st, dt)
+    x, v = np.array(st.x[0]), np.array(st.v[0])
+    r = math.hypot(x[0], x[1])
+    v_t = (x[0] * v[1] - x[1] * v[0]) / r
+    assert v_t == pytest.approx(Om * r, rel=0.02)

@@ -34,7 +34,9 @@ def _setup_logging(verbose: bool) -> None:
 
 
 def _fail(msg: str, code: int) -> None:
-    console.print(f"[bold red]error:[/] {msg}")
+    from rich.markup import escape
+
+    console.print(f"[bold red]error:[/] {escape(msg)}", soft_wrap=True)
     raise typer.Exit(code)
 
 

@@ -144,6 +144,13 @@ class StaggeredGrid:
         x, y, z = (self.centres(a) for a in range(3))
         return np.stack(np.meshgrid(x, y, z, indexing="ij"), axis=-1)
 
+    def face_centres(self, c: int) -> np.ndarray:
+        """(n_c+1, ., ., 3) centres of the faces normal to axis ``c`` (order of
+        :meth:`face_values`) [m]."""
+        axes = [self.centres(a) for a in range(3)]
+        axes[c] = self.edges(c)
+        return np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1)
+
     def locate(self, point: Sequence[float], key: str = "position") -> tuple[int, int, int]:
         """0-based interior index of the cell containing ``point``; error if outside."""
         p = np.asarray(point, float)

@@ -145,6 +145,25 @@ class GasSolver:
         """(nx, ny, nz) view of the current gas fraction."""
         return self.grid.interior(self.eps_old)
 
+    def initialize_gas_fraction(self, eps_g) -> None:
+        """Set ε_g (nx, ny, nz) now, without a time derivative (initial condition)."""
+        self.grid.interior(self.eps_old)[...] = eps_g
+        self.grid.interior(self.eps_new)[...] = eps_g
+        self._eps_pending = False
+
+    def set_face_velocity(self, c: int, values) -> None:
+        """Set velocity component ``c`` on its faces (shape of grid.face_values) [m/s]
+        (initial condition; boundary faces are overwritten by the boundary conditions)."""
+        block = self.grid.face_values(self.vel, c)
+        values = np.asarray(values, dtype=float)
+        block[...] = self.backend.asarray(values)
+        self._rate += float(np.max(np.abs(values), initial=0.0)) / self.grid.spacing[c]
+        self._dt_prev = 0.0
+
+    def face_velocity(self, c: int) -> np.ndarray:
+        """Host copy of velocity component ``c`` on its faces (shape of face_values)."""
+        return np.array(self.grid.face_values(self.backend.to_host(self.vel), c))
+
     def set_gas_fraction(self, eps_g) -> None:
         """Gas fraction ε_g (nx, ny, nz, device array) at the *end* of the next step;
         its change over the step is the ∂ε_g/∂t of the continuity equation."""

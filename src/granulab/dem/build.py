@@ -16,6 +16,7 @@ from .contact.registry import model_id
 from .distributions import DistributionError, make_distribution
 from .insertion import InsertionError, lattice_fill, random_pack
 from .materials import Interaction, Material, pair_table
+from .mesh_walls import MESH_TYPE, MeshSet
 from .solver import DEMModel
 from .state import ParticleState
 from .timestep import check_time_step, time_step_limit
@@ -37,8 +38,9 @@ def build_region(spec: RegionSpec, key: str, file: str | None):
         if spec.type == "cylinder":
             return reg.CylinderRegion(spec.center, spec.axis, spec.radius, spec.z_min, spec.z_max)
         if spec.type == "frustum":
-            return reg.FrustumRegion(spec.center, spec.axis, spec.r_bottom, spec.r_top,
-                                     spec.z_max - (spec.z_min or 0.0))
+            z0 = spec.z_min or 0.0
+            base = np.asarray(spec.center, dtype=float) + z0 * _unit(spec.axis)
+            return reg.FrustumRegion(base, spec.axis, spec.r_bottom, spec.r_top, spec.z_max - z0)
         return reg.SphereRegion(spec.center, spec.radius)
     except (TypeError, ValueError) as err:
         raise CaseError(f"invalid {spec.type} region: {err}", key=key, file=file) from None
@@ -94,6 +96,40 @@ def build_wall(w, mat_index: int, case_dir: Path, key: str, file: str | None) ->
     return Wall(w.name, p, mat_index, np.asarray(m.velocity, dtype=np.float64), omega, ap)
 
 
+class MeshWallPrimitive:
+    """Placeholder primitive of a mesh wall in the WallSet (its triangles live in MeshSet)."""
+
+    type_code = MESH_TYPE
+
+    def to_params(self) -> np.ndarray:
+        from ..geometry.primitives import WALL_PARAM_LEN
+
+        return np.zeros(WALL_PARAM_LEN)
+
+
+def build_mesh_wall(w, mat_index: int, case_dir: Path, key: str, file: str | None):
+    """MeshWall spec -> (TriangleMesh, Wall).  Missing / malformed STL: CaseError."""
+    from ..geometry.mesh import TriangleMesh
+
+    path = Path(w.file)
+    if not path.is_absolute():
+        path = case_dir / path
+    if not path.exists():
+        raise CaseError(f"STL file not found: {path}", key=f"{key}.file", file=file)
+    try:
+        mesh = TriangleMesh.from_stl(path, scale=w.scale).translated(w.offset)
+    except (ValueError, OSError) as err:
+        raise CaseError(f"cannot read STL {path}: {err}", key=f"{key}.file", file=file) from None
+    lo, hi = mesh.bounds()
+    m = w.motion
+    omega = np.asarray(m.angular_velocity, dtype=np.float64)
+    if m.rpm is not None:
+        omega = np.array([0.0, 0.0, m.rpm * 2.0 * math.pi / 60.0])
+    ap = np.asarray(m.axis_point if m.axis_point is not None else 0.5 * (lo + hi), dtype=np.float64)
+    return mesh, Wall(w.name, MeshWallPrimitive(), mat_index,
+                      np.asarray(m.velocity, dtype=np.float64), omega, ap)
+
+
 def build_dem(case: Case, backend: Backend) -> tuple[DEMModel, ParticleState, np.random.Generator]:
     """Model + initial state + the run's random generator.  Raises :class:`CaseError`."""
     file = case.source
@@ -109,8 +145,14 @@ def build_dem(case: Case, backend: Backend) -> tuple[DEMModel, ParticleState, np
     d = case.dem
     models = (model_id("normal", d.normal), model_id("tangential", d.tangential),
               model_id("rolling", d.rolling))
-    walls = [build_wall(w, names.index(w.material), case_dir, f"walls.{k}", file)
-             for k, w in enumerate(case.walls) if w.type != "mesh"]
+    walls, meshes = [], []
+    for k, w in enumerate(case.walls):
+        if w.type == "mesh":
+            mesh, wall = build_mesh_wall(w, names.index(w.material), case_dir, f"walls.{k}", file)
+            meshes.append((mesh, wall))
+            walls.append(wall)
+        else:
+            walls.append(build_wall(w, names.index(w.material), case_dir, f"walls.{k}", file))
     wallset = WallSet(walls)
 
     rng = np.random.default_rng(case.run.seed)
@@ -147,9 +189,15 @@ def build_dem(case: Case, backend: Backend) -> tuple[DEMModel, ParticleState, np
     radii = np.concatenate(rad_all) if n else np.zeros(0)
     mat_ids = np.concatenate(mat_all) if n else np.zeros(0, dtype=np.int32)
     skin = d.skin if d.skin is not None else (0.2 * float(radii.min()) if n else 1e-4)
+    mesh_set = None
+    if meshes:
+        r_max = float(radii.max()) if n else skin
+        entries = [(next(k for k, ww in enumerate(wallset.walls) if ww is wall), mesh, bool(np.any(wall.velocity) or np.any(wall.omega)))
+                   for mesh, wall in meshes]
+        mesh_set = MeshSet(entries, margin=r_max, cell_hint=2 * r_max + skin)
     model = DEMModel(mats, pp, models, wallset, np.asarray(case.domain.lo, dtype=np.float64),
                      np.asarray(case.domain.hi, dtype=np.float64),
-                     np.asarray(d.gravity, dtype=np.float64), skin, d.resort_every)
+                     np.asarray(d.gravity, dtype=np.float64), skin, d.resort_every, mesh_set)
     if n:
         used = sorted(set(int(m) for m in mat_ids))
         r_min = {m: float(radii[mat_ids == m].min()) for m in used}
