@@ -6,7 +6,7 @@ import pytest
 
 from granulab.errors import CaseError
 from granulab.geometry import (
-    BOX, CYLINDER, DISK, FRUSTUM, PLANE, SIDE_INSIDE, SIDE_OUTSIDE, WALL_PARAM_LEN, Box, Cylinder,
+    BOX, CYLINDER, DISK, FRUSTUM, PLANE, SIDE_BOTH, SIDE_INSIDE, SIDE_OUTSIDE, WALL_PARAM_LEN, Box, Cylinder,
     Disk, Frustum, GeometryError, Plane, pack_walls, rotation_matrix,
 )
 
@@ -15,7 +15,7 @@ def test_param_rows_follow_documented_layout():
     types, rows = pack_walls([
         Plane([1, 2, 3], [0, 0, 2]),
         Cylinder([0, 0, 0], [0, 3, 0], 0.5, -1.0, 2.0, "outside"),
-        Frustum([0, 0, 1], [0, 0, 1], 0.4, 0.1, 0.3, "inside"),
+        Frustum([0, 0, 1], [0, 0, 1], 0.4, 0.1, 0.3, "both"),
         Disk([0, 0, 0.2], [1, 0, 0], 0.3, 0.1),
         Box([0, 0, 0], [1, 2, 3], "inside"),
     ])
@@ -23,7 +23,7 @@ def test_param_rows_follow_documented_layout():
     assert rows.shape == (5, WALL_PARAM_LEN) and rows.dtype == np.float64
     np.testing.assert_array_equal(rows[0, :6], [1, 2, 3, 0, 0, 1])  # normal normalised
     np.testing.assert_array_equal(rows[1, :10], [0, 0, 0, 0, 1, 0, 0.5, -1.0, 2.0, SIDE_OUTSIDE])
-    np.testing.assert_array_equal(rows[2, :10], [0, 0, 1, 0, 0, 1, 0.4, 0.1, 0.3, SIDE_INSIDE])
+    np.testing.assert_array_equal(rows[2, :10], [0, 0, 1, 0, 0, 1, 0.4, 0.1, 0.3, SIDE_BOTH])
     np.testing.assert_array_equal(rows[3, :8], [0, 0, 0.2, 1, 0, 0, 0.3, 0.1])
     np.testing.assert_array_equal(rows[4, :6], [0, 0, 0, 1, 2, 3])
     assert rows[4, 9] == SIDE_INSIDE
@@ -46,6 +46,7 @@ def test_param_rows_follow_documented_layout():
     (lambda: Disk([0, 0, 0], [0, 0, 1], 0.0), "Disk.radius"),
     (lambda: Disk([0, 0, 0], [0, 0, 1], 1.0, 1.0), "Disk.inner_radius"),
     (lambda: Box([0, 0, 0], [1, 0, 1]), "Box.hi"),
+    (lambda: Box([0, 0, 0], [1, 1, 1], "both"), "Box.side"),
 ])
 def test_bad_input_names_field_and_range(make, field):
     with pytest.raises(GeometryError, match=field.replace(".", r"\.")) as info:

@@ -73,6 +73,19 @@ def test_cylinder_outside_and_particle_on_axis():
     assert math.hypot(c[0], c[1]) == pytest.approx(0.5) and c[2] == pytest.approx(0.2)
 
 
+def test_two_sided_draft_tube_pushes_from_either_side():
+    tube = Cylinder([0, 0, 0], [0, 0, 1], 0.05, 0.02, 0.3, "both")
+    check(tube, [0.04, 0, 0.1], 0.012, 0.002, [-1, 0, 0], [0.05, 0, 0.1])  # inside the tube
+    check(tube, [0, 0.06, 0.1], 0.012, 0.002, [0, 1, 0], [0, 0.05, 0.1])   # in the annulus
+    check(tube, [0.05, 0, 0.31], 0.012, 0.002, [0, 0, 1], [0.05, 0, 0.3])  # over the top rim
+    cone = Frustum([0, 0, 0], [0, 0, 1], 0.1, 0.05, 0.05, "both")  # 45 deg flare
+    s = 1 / math.sqrt(2)
+    check(cone, [0.0, 0.075 - 0.01 * s, 0.025 - 0.01 * s], 0.02, 0.01, [0, -s, -s],
+          [0, 0.075, 0.025])
+    check(cone, [0.0, 0.075 + 0.01 * s, 0.025 + 0.01 * s], 0.02, 0.01, [0, s, s],
+          [0, 0.075, 0.025])
+
+
 def test_cylinder_tilted_axis_is_rotation_covariant():
     rot = rotation_matrix([1, 2, 3], 0.7)
     o = np.array([0.3, -0.1, 0.2])
@@ -174,6 +187,7 @@ def _surface_of_revolution(o, a, ra, za, rb, zb, n_t=N_T, n_phi=N_PHI):
 @pytest.mark.parametrize("prim", [
     Cylinder([0.1, 0.2, 0.3], [1, 1, 2], 0.5, -0.5, 0.5, "inside"),
     Cylinder([0.1, 0.2, 0.3], [1, 1, 2], 0.5, -0.5, 0.5, "outside"),
+    Cylinder([0.1, 0.2, 0.3], [1, 1, 2], 0.5, -0.5, 0.5, "both"),
     Frustum([0, 0, 0], [0, 1, 1], 0.6, 0.2, 0.8, "inside"),
     Frustum([0, 0, 0], [0, 1, 1], 0.0, 0.4, 0.8, "outside"),
 ])
@@ -192,7 +206,7 @@ def test_revolution_surfaces_match_brute_force_distance(prim):
     rng = np.random.default_rng(7)
     lo = prim.axis_point - 1.2
     pts = lo + 2.4 * rng.random((120, 3))
-    sign = -1.0 if prim.side == "inside" else 1.0
+    sign = {"inside": -1.0, "outside": 1.0, "both": 0.0}[prim.side]
     checked = 0
     for p in pts:
         v = p - prim.axis_point
@@ -202,7 +216,7 @@ def test_revolution_surfaces_match_brute_force_distance(prim):
         ra, za, rb, zb = seg
         t = ((rho - ra) * (rb - ra) + (z - za) * (zb - za)) / ((rb - ra) ** 2 + (zb - za) ** 2)
         side = (rho - ra) * (zb - za) - (z - za) * (rb - ra)
-        if 0 < t < 1 and side * sign < 0:
+        if 0 < t < 1 and side * sign < 0:  # never for 'both' (unsigned)
             continue
         d, n, c = contact(prim, p, 0.1)
         brute = np.sqrt(((surf - p) ** 2).sum(axis=1)).min()
@@ -210,7 +224,7 @@ def test_revolution_surfaces_match_brute_force_distance(prim):
         assert 0.1 - d >= brute - h
         assert np.sqrt(((surf - c) ** 2).sum(axis=1)).min() <= h  # contact point on the surface
         checked += 1
-    assert checked > 50
+    assert checked > (110 if prim.side == "both" else 50)
 
 
 def test_disk_and_outside_box_match_brute_force_distance():
@@ -260,90 +274,92 @@ def contacts_body(i, pts, radius, wtype, wp, tri, out):
     k = 0
     for w in range(wtype.shape[0]):
         for part in range(wall_part_count(wtype[w], wp, w)):
-            c = wall_contact_part(wtype[w], wp, w, part, pts[i, 0], pts[i, 1], pts[i, 2], radius)
-            for m in range(7):
-                out[i, k, m] = c[m]
+            d, nx, ny, nz, cx, cy, cz = wall_contact_part(wtype[w], wp, w, part, pts[i, 0],
+                                                          pts[i, 1], pts[i, 2], radius)
+            out[i, k, 0] = d
+            out[i, k, 1] = nx
+            out[i, k, 2] = ny
+            out[i, k, 3] = nz
+            out[i, k, 4] = cx
+            out[i, k, 5] = cy
+            out[i, k, 6] = cz
             k += 1
     for t in range(tri.shape[0]):
-        c8 = triangle_contact(tri, t, pts[i, 0], pts[i, 1], pts[i, 2], radius)
-        for m in range(8):
-            out[i, k, m] = c8[m]
+        d, nx, ny, nz, cx, cy, cz, feature = triangle_contact(tri, t, pts[i, 0], pts[i, 1],
+                                                              pts[i, 2], radius)
+        out[i, k, 0] = d
+        out[i, k, 1] = nx
+        out[i, k, 2] = ny
+        out[i, k, 3] = nz
+        out[i, k, 4] = cx
+        out[i, k, 5] = cy
+        out[i, k, 6] = cz
+        out[i, k, 7] = feature
         k += 1
 '''
+
+
+def _kernel_inputs():
+    from granulab.geometry import box_mesh
+
+    walls = [Plane([0, 0, 0], [0, 0, 1]), Cylinder([0, 0, 0], [0, 0, 1], 0.5, 0, 1),
+             Frustum([0, 0, 0], [0, 0, 1], 0.5, 0.1, 1.0, "outside"),
+             Disk([0, 0, 0.5], [0, 0, 1], 0.3, 0.1),
+             Box([-1, -1, -1], [1, 1, 1]), Box([0.2, 0.2, 0.2], [0.4, 0.4, 0.4], "outside")]
+    wtype, wp = pack_walls(walls)
+    tri = box_mesh([-0.1, -0.1, -0.1], [0.1, 0.1, 0.1]).flat()
+    pts = np.random.default_rng(0).uniform(-0.6, 0.6, (37, 3))
+    out = np.zeros((pts.shape[0], 5 + 6 + tri.shape[0], 8))
+    return pts, wtype, wp, tri, out
+
 
 CUDASIM_SCRIPT = '''
 import sys
 import numpy as np
 sys.path.insert(0, sys.argv[1])
 from granulab.backend import get_backend
-from granulab.geometry import Box, Cylinder, Disk, Frustum, Plane, box_mesh, pack_walls
 import geom_kernel_mod as km
 
-walls = [Plane([0, 0, 0], [0, 0, 1]), Cylinder([0, 0, 0], [0, 0, 1], 0.5, 0, 1),
-         Frustum([0, 0, 0], [0, 0, 1], 0.5, 0.1, 1.0, "outside"), Disk([0, 0, 0.5], [0, 0, 1], 0.3, 0.1),
-         Box([-1, -1, -1], [1, 1, 1]), Box([0.2, 0.2, 0.2], [0.4, 0.4, 0.4], "outside")]
-wtype, wp = pack_walls(walls)
-tri = box_mesh([-0.1, -0.1, -0.1], [0.1, 0.1, 0.1]).flat()
-n = 37
-pts = np.random.default_rng(0).uniform(-0.6, 0.6, (n, 3))
-n_slots = 5 + 6 + tri.shape[0]
-body = km.contacts_body.py_func
-ref = np.zeros((n, n_slots, 8))
-for i in range(n):  # host reference; also compiles the @physics callees before the threads start
-    body(i, pts, 0.05, wtype, wp, tri, ref)
+d = np.load(sys.argv[2])
+out = np.zeros_like(d["out"])
 be = get_backend("cudasim")
+km.contacts_body(be, d["pts"].shape[0], d["pts"], 0.05, d["wtype"], d["wp"], d["tri"], out)
+np.save(sys.argv[3], out)
 print("BACKEND", be.name)
-out = np.zeros_like(ref)
-try:
-    km.contacts_body(be, n, pts, 0.05, wtype, wp, tri, out)
-    print("LAUNCHER ok")
-except Exception as exc:
-    msg = str(exc)
-    print("LAUNCHER", "fake-array-args" if "FakeWithinKernelCUDAArray" in msg else type(exc).__name__)
-    # the simulator hands FakeWithinKernelCUDAArray objects to the body, which njit
-    # (@physics) callees cannot type; unwrap them to their NumPy arrays and rerun
-    mod = km.contacts_body.wrapper("cudasim")
-
-    def unwrapped_body(i, *args):
-        return body(i, *[a._item._ary if hasattr(a, "_item") else a for a in args])
-
-    mod._body = unwrapped_body
-    out[:] = 0.0
-    km.contacts_body(be, n, pts, 0.05, wtype, wp, tri, out)
-print("MAXDIFF", float(np.abs(out - ref).max()))
-print("CONTACTS", int((ref[:, :, 0] > 0).sum()))
-print("FEATURES", int(len(set(ref[:, 11:, 7].ravel().tolist()))))
 '''
 
 
-@pytest.fixture(scope="module")
-def cudasim_run(tmp_path_factory):
-    tmp_path = tmp_path_factory.mktemp("cudasim_geom")
+@pytest.mark.cudasim
+def test_contact_kernel_cpu_and_cuda_simulator_agree(tmp_path, monkeypatch):
+    """Wall and triangle contact functions called from one @kernel body: the CPU kernel
+    (numba) and the CUDA simulator (NUMBA_ENABLE_CUDASIM=1, subprocess) agree to
+    round-off, and the CPU kernel equals direct calls of the @physics functions."""
+    from granulab.backend import get_backend
+    from granulab.geometry.wall_distance import triangle_contact
+
     (tmp_path / "geom_kernel_mod.py").write_text(textwrap.dedent(KERNEL_MODULE))
+    monkeypatch.syspath_prepend(str(tmp_path))
+    import geom_kernel_mod as km
+
+    pts, wtype, wp, tri, out = _kernel_inputs()
+    km.contacts_body(get_backend("cpu"), pts.shape[0], pts, 0.05, wtype, wp, tri, out)
+    # spot check against direct calls
+    i = 5
+    assert out[i, 1, :7].tolist() == list(wall_contact(wtype[1], wp, 1, *pts[i], 0.05))
+    assert out[i, 11 + 3].tolist() == list(triangle_contact(tri, 3, *pts[i], 0.05))
+    assert (out[:, :, 0] > 0).sum() > 10  # the comparison covers real contacts
+    assert len(set(out[:, 11:, 7].ravel().tolist())) >= 3  # and several triangle features
+
+    np.savez(tmp_path / "inputs.npz", pts=pts, wtype=wtype, wp=wp, tri=tri, out=out)
     script = tmp_path / "run_sim.py"
     script.write_text(CUDASIM_SCRIPT)
     env = dict(os.environ, NUMBA_ENABLE_CUDASIM="1")
     env.setdefault("GRANULAB_KERNEL_CACHE", str(tmp_path / "kc"))
-    res = subprocess.run([sys.executable, str(script), str(tmp_path)], env=env,
-                         capture_output=True, text=True, timeout=300)
+    res = subprocess.run([sys.executable, str(script), str(tmp_path), str(tmp_path / "inputs.npz"),
+                          str(tmp_path / "sim.npy")], env=env, capture_output=True, text=True,
+                         timeout=300)
     assert res.returncode == 0, res.stderr[-3000:]
-    return dict(line.split(" ", 1) for line in res.stdout.strip().splitlines())
-
-
-@pytest.mark.cudasim
-def test_physics_functions_run_in_cuda_simulator_kernel(cudasim_run):
-    """Wall and triangle contact functions called from a @kernel body under
-    NUMBA_ENABLE_CUDASIM=1 give exactly the host results (same float64 arithmetic)."""
-    assert cudasim_run["BACKEND"] == "cudasim"
-    assert float(cudasim_run["MAXDIFF"]) == 0.0
-    assert int(cudasim_run["CONTACTS"]) > 10  # the comparison covers real contacts
-    assert int(cudasim_run["FEATURES"]) >= 3  # and several triangle features
-
-
-@pytest.mark.cudasim
-def test_launcher_passes_arrays_to_physics_functions_under_cudasim(cudasim_run):
-    """The launcher's simulator wrapper must let @physics callees take array arguments."""
-    if cudasim_run["LAUNCHER"] == "fake-array-args":
-        pytest.xfail("backend: the CUDA simulator passes FakeWithinKernelCUDAArray to njit "
-                     "@physics callees (launcher should unwrap ._item._ary); reported to the lead")
-    assert cudasim_run["LAUNCHER"] == "ok"
+    assert "BACKEND cudasim" in res.stdout
+    sim = np.load(tmp_path / "sim.npy")
+    # same float64 operations; only compiler contraction / libm may differ: 1e-12 on O(1) values
+    np.testing.assert_allclose(sim, out, rtol=0, atol=1e-12)

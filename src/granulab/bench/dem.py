@@ -36,21 +36,30 @@ class BedSpec:
     dt: float = 1e-5             # s (>= 20 steps per contact at 1 m/s)
     skin_factor: float = 0.1     # skin = 0.1 d (LIGGGHTS: neighbor 0.2e-3 bin)
     columns: int = 30            # bed footprint: columns x columns particles
-    spacing: float = 1.05        # lattice spacing / d
+    spacing: float = 1.001       # lattice spacing / d: touching columns, in contact after ~60 steps
 
 
 def bed_positions(n: int, spec: BedSpec, rng: np.random.Generator):
-    """Lattice-packed bed with small random jitter; returns (positions (n,3), box lo, hi)."""
+    """Close-packed (FCC, ABC-stacked triangular layers) bed at centre distance
+    ``spacing * d``: 12 neighbours within the skin, the contacts of a dense bed once
+    gravity closes the gaps.  Returns (positions (n,3), box lo, hi)."""
     d = spec.diameter
     a = spec.spacing * d
-    c = spec.columns
-    layers = math.ceil(n / (c * c))
+    nx = spec.columns
+    ny = max(1, int(round(spec.columns * 2 / math.sqrt(3))))
+    per_layer = nx * ny
+    layers = math.ceil(n / per_layer)
     k = np.arange(n)
-    ix, iy, iz = k % c, (k // c) % c, k // (c * c)
-    pos = np.stack([(ix + 0.5) * a, (iy + 0.5) * a, (iz + 0.5) * a + 0.5 * d], axis=1)
-    pos[:, :2] += rng.uniform(-0.02, 0.02, (n, 2)) * (a - d)
+    ix, iy, iz = k % nx, (k // nx) % ny, k // per_layer
+    shift = iz % 3  # ABC stacking offsets of the triangular layers
+    x = (ix + 0.5 * (iy % 2) + 0.5 * (shift == 1) + 0.5) * a
+    y = (iy * math.sqrt(3) / 2 + (shift == 1) * math.sqrt(3) / 6 + (shift == 2) * math.sqrt(3) / 3) * a + 0.5 * a
+    z = iz * math.sqrt(2.0 / 3.0) * a + 0.5 * a
+    pos = np.stack([x, y, z], axis=1)
+    pos += rng.uniform(-0.25, 0.25, (n, 3)) * (a - d)  # break the symmetry, never overlap
     lo = np.zeros(3)
-    hi = np.array([c * a, c * a, (layers + 2) * a + d])
+    hi = np.array([(nx + 1.5) * a, (ny * math.sqrt(3) / 2 + 1.5) * a,
+                   (layers * math.sqrt(2.0 / 3.0) + 2) * a + d])
     return pos, lo, hi
 
 

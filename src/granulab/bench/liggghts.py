@@ -82,8 +82,9 @@ STDOUT_NAME = "stdout.bench"
 FINAL_DUMP_NAME = "final.dump"
 
 #: Largest initial wall overlap accepted, as a fraction of the radius: a bed settled
-#: under its own weight presses into the floor by ~0.1-1 % of r; more is an input error.
-WALL_OVERLAP_TOLERANCE = 0.01
+#: under its own weight, still vibrating, presses into the floor by up to ~1-2 % of r;
+#: much more would start the run with an explosive wall force, so it is refused.
+WALL_OVERLAP_TOLERANCE = 0.05
 
 #: Environment variable naming the LIGGGHTS executable (overrides the PATH search).
 BINARY_ENV = "GRANULAB_LIGGGHTS"

@@ -210,7 +210,7 @@ def fluid_fraction_from(grid: StaggeredGrid,
         if fluid_fraction is not None:
             frac = np.asarray(fluid_fraction(geometry, *edges), dtype=float)
         else:
-            frac = _sampled_fraction(grid, geometry, samples)
+            frac = sampled_fluid_fraction(grid, geometry, samples)
     else:
         frac = np.asarray(geometry, dtype=float)
     if frac.shape != grid.shape:
@@ -222,7 +222,7 @@ def fluid_fraction_from(grid: StaggeredGrid,
     return frac
 
 
-def _sampled_fraction(grid: StaggeredGrid, contains, samples: int) -> np.ndarray:
+def sampled_fluid_fraction(grid: StaggeredGrid, contains, samples: int = 4) -> np.ndarray:
     """Fraction of ``samples``³ regularly placed points per cell for which contains() holds."""
     offs = (np.arange(samples) + 0.5) / samples
     frac = np.zeros(grid.shape)

@@ -287,6 +287,14 @@ def velocity_correction(t, vel, vel_star, G, phi, pressure, eps_new, open_frac, 
         vel[f] = vel_star[f] - dt * g * (phi[E] - phi[P]) / (ef * area)
     else:
         vel[f] = vel_star[f]
+    if per_c != 0 and ic == n_c:
+        # keep the periodic image (face 0 = face n) in step for output and coupling
+        if c == 0:
+            vel[c * N + cell_flat(0, j, k, ny, nz)] = vel[f]
+        elif c == 1:
+            vel[c * N + cell_flat(i, 0, k, ny, nz)] = vel[f]
+        else:
+            vel[c * N + cell_flat(i, j, 0, ny, nz)] = vel[f]
     if c == 0 and ic >= 1 and flags[P] == FLUID:
         pressure[P] += rho * phi[P]
 

@@ -178,7 +178,11 @@ class GasSolver:
         u_in = float(np.max(np.abs(arr.inlet_flux), initial=0.0))
         phi = arr.open_fraction[arr.open_fraction > 0]
         u_in /= max(float(phi.min()) if phi.size else 1.0, 1e-3)
-        return u_in / h
+        # a jet cell settles where its momentum source S balances the momentum flux
+        # ρ u² A leaving it: u ≈ sqrt(S h / ρ)
+        s_jet = float(np.max(np.abs(arr.jet_momentum), initial=0.0))
+        u_jet = math.sqrt(s_jet * h / self.rho)
+        return max(u_in, u_jet) / h
 
     def stable_dt(self) -> float:
         """Largest dt allowed by the CFL target, explicit diffusion and dt_max [s]."""
@@ -192,7 +196,9 @@ class GasSolver:
         kappa = max(nu_max, m.gas.thermal_diffusivity, m.gas.vapour_diffusivity)
         if kappa > 0.0:
             dt = min(dt, 0.9 / (4.0 * kappa * float(np.sum(1.0 / h**2))))
-        g = float(np.linalg.norm(m.gravity))
+        # body forces and jet sources must not accelerate the gas past the CFL target
+        s_jet = float(np.max(np.abs(m.arrays.jet_momentum), initial=0.0)) / self.rho
+        g = float(np.linalg.norm(m.gravity)) + s_jet
         if g > 0.0:
             dt = min(dt, math.sqrt(2.0 * m.cfl * float(h.min()) / g))
         return dt

@@ -31,6 +31,14 @@ def scheme_code(name: str, key: str) -> int:
 
 
 @physics
+def _quotient(a, b):
+    """a // b for 0 <= a < 2**40, b >= 1, through one float division (exact: the
+    fraction of (a + 1/2)/b is >= 1/(2b) from an integer, far above the rounding
+    error), twice as fast as 64-bit integer division on CPUs and GPUs."""
+    return int64((a + 0.5) / b)
+
+
+@physics
 def cell_flat(i, j, k, ny, nz):
     """Flat index of padded cell (i, j, k) for an interior shape (., ny, nz)."""
     return (i * (ny + 2) + j) * (nz + 2) + k
@@ -40,9 +48,10 @@ def cell_flat(i, j, k, ny, nz):
 def decode_cell(t, ny, nz):
     """Padded (i, j, k) of the ``t``-th interior cell (C order over the interior)."""
     tt = int64(t)  # prange indices may be unsigned; mixed-sign arithmetic would be float
-    i = tt // (ny * nz)
-    r = tt - i * (ny * nz)
-    j = r // nz
+    nyz = ny * nz
+    i = _quotient(tt, nyz)
+    r = tt - i * nyz
+    j = _quotient(r, nz)
     k = r - j * nz
     return i + 1, j + 1, k + 1
 
@@ -81,9 +90,9 @@ def decode_face(t, nx, ny, nz):
         b1 = 1
         b2 = 0
         l = tt - n0 - n1
-    a = l // (sy * sz)
+    a = _quotient(l, sy * sz)
     r = l - a * (sy * sz)
-    b = r // sz
+    b = _quotient(r, sz)
     e = r - b * sz
     return c, a + b0, b + b1, e + b2
 

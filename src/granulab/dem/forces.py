@@ -37,7 +37,7 @@ def dem_force_body(i, x, v, w, radius, mass, inertia, mat, force, torque, f_ext,
                    nbr_start, nbr_j, hist, touch, coll, pp, models, dt, gravity,
                    wall_type, wall_params, wall_kin, wall_mat, hist_w, touch_w, wall_tally,
                    tri, tri_wall, m_lo, m_inv_cell, m_dims, m_cell_start, m_tri_index,
-                   slot_tri, hist_m):
+                   slot_tri, hist_m, wall_near):
     """Contact, wall, mesh, gravity and external forces on particle i.
 
     Shapes: x, v, w, force, torque, f_ext (N, 3); radius, mass, inertia (N,); mat (N,)
@@ -47,7 +47,8 @@ def dem_force_body(i, x, v, w, radius, mass, inertia, mat, force, torque, f_ext,
     wall_kin (n_w, 9); wall_mat (n_w,) int32; hist_w (N, n_w, H); touch_w (N, n_w) int8;
     wall_tally (N, n_w, 3); mesh: tri (T, 9) vertices, tri_wall (T,) int32 wall index,
     grid m_lo (3,), m_inv_cell, m_dims (3,) int64, m_cell_start, m_tri_index (CSR);
-    slot_tri (N, S) int32 (-1 = free), hist_m (N, S, H) (see :mod:`.mesh_walls`).
+    slot_tri (N, S) int32 (-1 = free), hist_m (N, S, H) (see :mod:`.mesh_walls`);
+    wall_near (N,) int64: bit wi set = wall wi may touch (see :func:`wall_near_body`).
     """
     normal_id = models[0]
     tang_id = models[1]
@@ -129,9 +130,12 @@ def dem_force_body(i, x, v, w, radius, mass, inertia, mat, force, torque, f_ext,
         ty += qy + mry
         tz += qz + mrz
 
+    near = wall_near[i]
     for wi in range(wall_type.shape[0]):
         if wall_type[wi] == MESH_TYPE:  # handled by mesh_contacts, which accumulates
             wall_tally[i, wi, 2] = 0.0
+            continue
+        if wi < 63 and ((near >> wi) & 1) == 0:
             continue
         delta, nx, ny, nz, px, py, pz = wall_contact(wall_type[wi], wall_params, wi, xi, yi, zi, ri)
         if delta <= 0.0:
@@ -313,3 +317,22 @@ def mesh_contacts(i, xi, yi, zi, ri, m_i, I_i, mi, v, w, pp, normal_id, tang_id,
             for h in range(hist_m.shape[2]):
                 hist_m[i, q, h] = 0.0
     return fx, fy, fz, tx, ty, tz
+
+
+@kernel
+def wall_near_body(i, x, radius, reach, wall_type, wall_params, always, wall_near):
+    """Bit mask of the walls within ``reach`` (the skin) of particle i at a rebuild.
+
+    A wall outside the mask had a gap >= skin; the particle moves < skin/2 before the
+    next rebuild, so the wall cannot touch it meanwhile.  ``always`` (int64 mask) marks
+    walls that move (translating) and are evaluated every step regardless.
+    """
+    m = always
+    for wi in range(min(wall_type.shape[0], 63)):
+        if wall_type[wi] == MESH_TYPE:
+            continue
+        delta, _nx, _ny, _nz, _px, _py, _pz = wall_contact(wall_type[wi], wall_params, wi,
+                                                           x[i, 0], x[i, 1], x[i, 2], radius[i])
+        if delta > -reach:
+            m |= 1 << wi
+    wall_near[i] = m

@@ -12,16 +12,20 @@ from ..backend import kernel
 
 
 @kernel
-def kick_drift_body(i, x, v, w, force, torque, mass, inertia, fixed, dt):
-    """First half kick of v and omega, then drift of x by a full step."""
-    if fixed[i] != 0:
-        return
-    h = 0.5 * dt / mass[i]
-    hr = 0.5 * dt / inertia[i]
-    for a in range(3):
-        v[i, a] += h * force[i, a]
-        w[i, a] += hr * torque[i, a]
-        x[i, a] += dt * v[i, a]
+def kick_drift_body(i, x, v, w, force, torque, mass, inertia, fixed, dt, x_ref, disp2):
+    """First half kick of v and omega, drift of x by a full step, and the squared
+    displacement since the last neighbour rebuild (``disp2``, for the skin check)."""
+    if fixed[i] == 0:
+        h = 0.5 * dt / mass[i]
+        hr = 0.5 * dt / inertia[i]
+        for a in range(3):
+            v[i, a] += h * force[i, a]
+            w[i, a] += hr * torque[i, a]
+            x[i, a] += dt * v[i, a]
+    dx = x[i, 0] - x_ref[i, 0]
+    dy = x[i, 1] - x_ref[i, 1]
+    dz = x[i, 2] - x_ref[i, 2]
+    disp2[i] = dx * dx + dy * dy + dz * dz
 
 
 @kernel

@@ -137,8 +137,16 @@ class NeighborList:
         displacement_body(self.be, self.n, x, self.x_ref, self._disp2)
         return float(self._disp2.max()) if self.n else 0.0
 
-    def needs_rebuild(self, x) -> bool:
-        return (not self.valid) or self.max_displacement2(x) > (0.5 * self.skin) ** 2
+    def needs_rebuild(self, x, disp2_ready: bool = False) -> bool:
+        """True when the list is invalid or a particle moved more than skin/2.
+
+        ``disp2_ready``: the drift kernel already filled ``disp2`` for this step.
+        """
+        if not self.valid:
+            return True
+        if not disp2_ready:
+            displacement_body(self.be, self.n, x, self.x_ref, self._disp2)
+        return self.n > 0 and float(self._disp2.max()) > (0.5 * self.skin) ** 2
 
     def build(self, x, r_max: float, lo: np.ndarray, hi: np.ndarray):
         """First half of a rebuild: bin particles into cells; returns the cell order.

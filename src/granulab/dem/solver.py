@@ -10,7 +10,7 @@ import numpy as np
 from ..backend import Backend
 from ..errors import SimulationDiverged
 from .contact.registry import history_width
-from .forces import dem_force_body
+from .forces import dem_force_body, wall_near_body
 from .integrator import kick_body, kick_drift_body
 from .materials import Material
 from .mesh_walls import MeshSet
@@ -114,6 +114,19 @@ class DEMSolver:
         if resort:
             state.permute(order)
         nl.finish_build(state.x, state.radius, order, resort)
+        self.update_wall_mask(state)
+
+    def update_wall_mask(self, state: ParticleState) -> None:
+        """Which walls each particle may touch until the next rebuild."""
+        walls = self.model.walls
+        always = 0
+        for k in walls.translating:
+            if k < 63:
+                always |= 1 << k
+        if len(walls) > 63:
+            always = -1  # all bits: more walls than the mask holds are always evaluated
+        wall_near_body(self.be, state.n, state.x, state.radius, self.model.skin, self.wall_type,
+                       self.wall_params, always, state.wall_near)
 
     def compute_forces(self, state: ParticleState, dt: float) -> None:
         nl = state.contacts
@@ -123,7 +136,8 @@ class DEMSolver:
                        dt, self.gravity, self.wall_type, self.wall_params, self.wall_kin,
                        self.wall_mat, state.hist_w, state.touch_w, state.wall_tally,
                        self.tri, self.tri_wall, self.m_lo, self.m_inv_cell, self.m_dims,
-                       self.m_cell_start, self.m_tri_index, state.slot_tri, state.hist_m)
+                       self.m_cell_start, self.m_tri_index, state.slot_tri, state.hist_m,
+                       state.wall_near)
 
     def initialize(self, state: ParticleState, dt: float) -> None:
         """Forces at the initial positions (needed by the first half kick)."""
@@ -137,14 +151,15 @@ class DEMSolver:
         if not self.forces_ready:
             self.initialize(state, dt)
         be = self.be
+        nl = state.contacts
         kick_drift_body(be, state.n, state.x, state.v, state.w, state.force, state.torque,
-                        state.mass, state.inertia, state.fixed, dt)
+                        state.mass, state.inertia, state.fixed, dt, nl.x_ref, nl._disp2)
         moved = self.model.walls.advance(dt)
         if self.model.meshes is not None:
             moved = self.model.meshes.advance(dt, self.model.walls.kin) or moved
         if moved:
             self._upload_walls()
-        if state.contacts.needs_rebuild(state.x):
+        if nl.needs_rebuild(state.x, disp2_ready=True):
             self.rebuild_neighbors(state)
         self.compute_forces(state, dt)
         kick_body(be, state.n, state.v, state.w, state.force, state.torque, state.mass,

@@ -59,10 +59,11 @@ class ParticleState:
         nw = max(n_walls, 1)
         self.hist_w = xp.zeros((n, nw, history_width))
         self.touch_w = xp.zeros((n, nw), dtype=np.int8)
-        self.wall_tally = xp.zeros((n, nw, 3))
+        self.wall_tally = xp.zeros((n, nw, 3), dtype=np.float32)  # counts exact to 2^24
         ns = MESH_SLOTS if mesh else 0
         self.slot_tri = xp.full((n, ns), -1, dtype=np.int32)
         self.hist_m = xp.zeros((n, ns, history_width))
+        self.wall_near = xp.zeros(n, dtype=np.int64)
         self.contacts = NeighborList(backend, n, history_width, skin, resort_every)
         self.time = 0.0
         self.step_count = 0
@@ -70,7 +71,7 @@ class ParticleState:
     # --- per-particle array bookkeeping ---------------------------------------------
     def particle_array_names(self) -> list[str]:
         return [*FIELDS_3, *FIELDS_1, *FIELDS_INT, "coll", "residence", "hist_w",
-                "touch_w", "wall_tally", "slot_tri", "hist_m"]
+                "touch_w", "wall_tally", "slot_tri", "hist_m", "wall_near"]
 
     def permute(self, order) -> None:
         """Reorder every per-particle array: new i = old order[i] (re-sorting)."""

@@ -10,20 +10,20 @@
 """
 from .mesh import TriangleMesh, box_mesh
 from .primitives import (
-    BOX, CYLINDER, DISK, FRUSTUM, PLANE, SIDE_INSIDE, SIDE_OUTSIDE, TYPE_NAMES, WALL_PARAM_LEN,
-    Box, Cylinder, Disk, Frustum, Plane, pack_walls, rotation_matrix,
+    BOX, CYLINDER, DISK, FRUSTUM, PLANE, SIDE_BOTH, SIDE_INSIDE, SIDE_OUTSIDE, TYPE_NAMES,
+    WALL_PARAM_LEN, Box, Cylinder, Disk, Frustum, Plane, pack_walls, rotation_matrix,
 )
 from .regions import (
     BoxRegion, Complement, CylinderRegion, FrustumRegion, HalfSpaceRegion, Intersection, Region,
     SphereRegion, Union,
 )
 from .validation import GeometryError
-from .voxelize import Vessel, fluid_fraction
+from .voxelize import Vessel, fluid_fraction, sub_cell_points
 
 __all__ = [
-    "BOX", "CYLINDER", "DISK", "FRUSTUM", "PLANE", "SIDE_INSIDE", "SIDE_OUTSIDE", "TYPE_NAMES",
-    "WALL_PARAM_LEN", "Box", "BoxRegion", "Complement", "Cylinder", "CylinderRegion", "Disk",
-    "Frustum", "FrustumRegion", "GeometryError", "HalfSpaceRegion", "Intersection", "Plane",
-    "Region", "SphereRegion", "TriangleMesh", "Union", "Vessel", "box_mesh", "fluid_fraction",
-    "pack_walls", "rotation_matrix",
+    "BOX", "CYLINDER", "DISK", "FRUSTUM", "PLANE", "SIDE_BOTH", "SIDE_INSIDE", "SIDE_OUTSIDE",
+    "TYPE_NAMES", "WALL_PARAM_LEN", "Box", "BoxRegion", "Complement", "Cylinder",
+    "CylinderRegion", "Disk", "Frustum", "FrustumRegion", "GeometryError", "HalfSpaceRegion",
+    "Intersection", "Plane", "Region", "SphereRegion", "TriangleMesh", "Union", "Vessel",
+    "box_mesh", "fluid_fraction", "pack_walls", "rotation_matrix", "sub_cell_points",
 ]

@@ -14,8 +14,10 @@ Row layout (columns; unused columns are 0)::
     DISK        centre        unit normal   radius     inner_radius -        -     code
     BOX         lo            hi            -          -            -        side  code
 
-``side`` is stored as :data:`SIDE_INSIDE` (-1.0: particles are kept inside the surface)
-or :data:`SIDE_OUTSIDE` (+1.0: particles stay outside).  Column 15 repeats the type code
+``side`` is stored as :data:`SIDE_INSIDE` (-1.0: particles are kept inside the surface),
+:data:`SIDE_OUTSIDE` (+1.0: particles stay outside) or :data:`SIDE_BOTH` (0.0: a thin
+two-sided shell such as a Wurster draft tube, particles on either side; cylinder and
+frustum only).  Column 15 repeats the type code
 (for humans reading a dump; kernels take the type from the int array).
 
 Conventions: SI units [m]; a cylinder's / frustum's axial coordinate ``z`` is measured
@@ -43,6 +45,7 @@ TYPE_NAMES = {PLANE: "plane", CYLINDER: "cylinder", FRUSTUM: "frustum", DISK: "d
 
 SIDE_INSIDE = -1.0
 SIDE_OUTSIDE = 1.0
+SIDE_BOTH = 0.0
 
 # column indices
 P_POINT = 0
@@ -55,7 +58,7 @@ P_TYPE = 15
 
 
 def _side_value(side: str) -> float:
-    return SIDE_INSIDE if side == "inside" else SIDE_OUTSIDE
+    return {"inside": SIDE_INSIDE, "outside": SIDE_OUTSIDE, "both": SIDE_BOTH}[side]
 
 
 def rotation_matrix(axis_dir, angle: float) -> np.ndarray:
@@ -106,9 +109,11 @@ class Cylinder(_Primitive):
 
     Fields: ``axis_point`` (3,) [m], ``axis_dir`` (3,) (normalised), ``radius`` > 0 [m],
     ``z_min`` < ``z_max`` [m] along the axis from ``axis_point``, ``side`` 'inside'
-    (particles inside the tube, e.g. a vessel wall) or 'outside' (e.g. a draft tube's
-    outer face).  Contact: the lateral surface between z_min and z_max (signed by
-    ``side``) plus the two rim circles at the ends (edge contact).
+    (particles inside the tube, e.g. a vessel wall), 'outside' (e.g. a solid column) or
+    'both' (a thin tube with particles on both sides, e.g. a Wurster draft tube).
+    Contact: the lateral surface between z_min and z_max (signed distance for 'inside' /
+    'outside', so a centre that crossed it is pushed back; unsigned for 'both') plus the
+    two rim circles at the ends (edge contact).
     """
 
     axis_point: np.ndarray
@@ -148,8 +153,8 @@ class Frustum(_Primitive):
 
     Fields: ``axis_point`` (3,) [m] = centre of the bottom circle, ``axis_dir`` (3,)
     (normalised), ``r_bottom`` >= 0 at z = 0, ``r_top`` >= 0 at z = ``height`` > 0 [m],
-    ``side`` 'inside' | 'outside'.  Contact: lateral surface (signed by ``side``) plus
-    the two rim circles (edge contact; the apex for a cone).  The half angle is
+    ``side`` 'inside' | 'outside' | 'both' (as for :class:`Cylinder`).  Contact: lateral
+    surface plus the two rim circles (edge contact; the apex for a cone).  The half angle is
     atan(|r_top - r_bottom| / height).
     """
 
@@ -249,7 +254,7 @@ class Box(_Primitive):
         o = "Box"
         object.__setattr__(self, "lo", as_point(self.lo, "lo", o))
         object.__setattr__(self, "hi", as_point(self.hi, "hi", o))
-        object.__setattr__(self, "side", as_side(self.side, o))
+        object.__setattr__(self, "side", as_side(self.side, o, ("inside", "outside")))
         if not np.all(self.hi > self.lo):
             raise GeometryError(f"Box.hi = {self.hi.tolist()} must exceed Box.lo = "
                                 f"{self.lo.tolist()} in every component")

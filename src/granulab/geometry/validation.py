@@ -51,11 +51,11 @@ def as_float(value, field: str, owner: str, *, low: float = -math.inf, high: flo
     return x
 
 
-SIDES = ("inside", "outside")
+SIDES = ("inside", "outside", "both")
 
 
-def as_side(value, owner: str) -> str:
-    """'inside' | 'outside'."""
-    if value not in SIDES:
-        raise GeometryError(f"{owner}.side = {value!r}; allowed: {', '.join(SIDES)}")
+def as_side(value, owner: str, allowed: tuple[str, ...] = SIDES) -> str:
+    """One of ``allowed`` (default 'inside' | 'outside' | 'both')."""
+    if value not in allowed:
+        raise GeometryError(f"{owner}.side = {value!r}; allowed: {', '.join(allowed)}")
     return value

@@ -2,10 +2,9 @@
 
 :func:`fluid_fraction` evaluates ``contains`` at the grid corners; a cell whose 8
 corners agree is taken as fully open (1) or fully solid (0), and each cut cell (corners
-disagree) is refined with ``samples_per_axis``³ sub-cell midpoints.  The midpoint rule
-on a cut cell has an error of O(1/samples) of that cell's volume, with signs that mostly
-cancel along a smooth surface, so a 24-cell-wide cylinder or cone with 8 samples is
-within ~1e-3 of its volume (tests/test_geometry_voxelize.py).  Features thinner than a
+disagree) is refined with ``samples_per_axis``³ low-discrepancy sample points
+(:func:`sub_cell_points`).  A 24-cell-wide cylinder, cone or frustum with 8³ samples is
+within ~2e-4 of its analytic volume (tests/test_geometry_voxelize.py).  Features thinner than a
 cell that touch no corner are missed unless ``refine_neighbours`` or ``refine_all``.
 
 :class:`Vessel` combines regions into the gas volume of an apparatus: the intersection
@@ -38,6 +37,19 @@ def _edges(e, name: str) -> np.ndarray:
         raise GeometryError(f"fluid_fraction: {name} must be >= 2 finite, strictly increasing "
                             f"cell edges [m], got {a.size} values")
     return a
+
+
+def sub_cell_points(n: int) -> np.ndarray:
+    """``n`` low-discrepancy points (n, 3) in the unit cube: the R3 Kronecker sequence
+    x_k = frac(1/2 + k (1/g, 1/g^2, 1/g^3)), g^4 = g + 1 (Roberts 2018).
+
+    Unlike a regular s x s x s lattice, every 1-D projection has n distinct values, so a
+    cut by a grid-aligned plane (a distributor plate, a column cap) is resolved to ~1/n of
+    the cell instead of 1/(2s), and the per-cell errors do not line up along the plane.
+    """
+    g = 1.2207440846057596
+    alpha = np.array([1.0 / g, 1.0 / g ** 2, 1.0 / g ** 3])
+    return (0.5 + np.arange(1, n + 1)[:, None] * alpha[None, :]) % 1.0
 
 
 def fluid_fraction(contains_fn, x_edges, y_edges, z_edges, samples_per_axis: int = 8, *,
@@ -80,9 +92,8 @@ def fluid_fraction(contains_fn, x_edges, y_edges, z_edges, samples_per_axis: int
     cells = np.argwhere(cut)
     if cells.size == 0:
         return frac
-    offs = (np.arange(s) + 0.5) / s
-    ox, oy, oz = (a.ravel() for a in np.meshgrid(offs, offs, offs, indexing="ij"))
     per_cell = s ** 3
+    ox, oy, oz = sub_cell_points(per_cell).T
     step = max(1, chunk_points // per_cell)
     for start in range(0, cells.shape[0], step):
         c = cells[start:start + step]

@@ -66,9 +66,10 @@ def revolution_segment_contact(ox, oy, oz, ax, ay, az, ra, za, rb, zb, side, px,
     """Contact with the surface of revolution swept by the meridional segment
     (ra, za) -> (rb, zb) (rho = distance from the axis, z along the unit axis a from o).
 
-    ``side`` = -1 (SIDE_INSIDE: particle on the axis side) or +1 (outside).  Closest
-    point on the segment at parameter t: interior (0 < t < 1) -> signed lateral distance;
-    clamped t -> rim circle (edge contact, true distance).
+    ``side`` = -1 (SIDE_INSIDE: particle on the axis side), +1 (outside) or 0 (both:
+    whichever side the centre is on).  Closest point on the segment at parameter t:
+    interior (0 < t < 1) -> signed lateral distance; clamped t -> rim circle (edge
+    contact, true distance).
     """
     vx = px - ox
     vy = py - oy
@@ -86,6 +87,9 @@ def revolution_segment_contact(ox, oy, oz, ax, ay, az, ra, za, rb, zb, side, px,
     dz = zb - za
     seg_len = math.sqrt(dr * dr + dz * dz)
     t = ((rho - ra) * dr + (z - za) * dz) / (seg_len * seg_len)
+    if side == 0.0:
+        # two-sided shell: the side of the generator line the centre lies on
+        side = 1.0 if (rho - ra) * dz - (z - za) * dr >= 0.0 else -1.0
     if t > 0.0 and t < 1.0:
         # outward (away from the axis) unit normal of the generator in the (rho, z) plane
         n_rho = dz / seg_len * side
@@ -369,9 +373,10 @@ def closest_point_triangle(px, py, pz, ax, ay, az, bx, by, bz, cx, cy, cz):
 def triangle_contact(tri, t, px, py, pz, radius):
     """Contact of a sphere with triangle ``t`` of ``tri (T, 9)`` [m] (rows a, b, c).
 
-    Returns (delta, nx, ny, nz, cx, cy, cz, feature); triangles are two-sided (normal
-    from the closest point to the centre; the face normal a→b→c right-handed if the centre
-    lies on the surface).  ``feature`` (0 face, 1-3 edges, 4-6 vertices) lets a kernel
+    Returns (delta, nx, ny, nz, cx, cy, cz, feature); triangles are two-sided: in the
+    face region the normal is the face normal (b-a)x(c-a)/|..| turned to the centre's side
+    (+ when the centre lies in the plane), at edges and vertices it points from the closest
+    point to the centre.  ``feature`` (0 face, 1-3 edges, 4-6 vertices) lets a kernel
     drop duplicate edge / vertex contacts shared by neighbouring triangles.
     """
     ax = tri[t, 0]
@@ -384,6 +389,20 @@ def triangle_contact(tri, t, px, py, pz, radius):
     cy = tri[t, 7]
     cz = tri[t, 8]
     qx, qy, qz, feature = closest_point_triangle(px, py, pz, ax, ay, az, bx, by, bz, cx, cy, cz)
+    fx = (by - ay) * (cz - az) - (bz - az) * (cy - ay)
+    fy = (bz - az) * (cx - ax) - (bx - ax) * (cz - az)
+    fz = (bx - ax) * (cy - ay) - (by - ay) * (cx - ax)
+    fn = math.sqrt(fx * fx + fy * fy + fz * fz)
+    if fn > 0.0:
+        fx, fy, fz = fx / fn, fy / fn, fz / fn
+    else:
+        fx, fy, fz = 0.0, 0.0, 1.0
+    if feature == TRI_FACE:
+        # face region: exact plane distance and normal (no round-off direction from p - q)
+        h = (px - ax) * fx + (py - ay) * fy + (pz - az) * fz
+        sgn = 1.0 if h >= 0.0 else -1.0
+        return (radius - abs(h), sgn * fx, sgn * fy, sgn * fz,
+                px - h * fx, py - h * fy, pz - h * fz, feature)
     dx = px - qx
     dy = py - qy
     dz = pz - qz
@@ -391,12 +410,5 @@ def triangle_contact(tri, t, px, py, pz, radius):
     if d > 1e-30:
         nx, ny, nz = dx / d, dy / d, dz / d
     else:
-        nx = (by - ay) * (cz - az) - (bz - az) * (cy - ay)
-        ny = (bz - az) * (cx - ax) - (bx - ax) * (cz - az)
-        nz = (bx - ax) * (cy - ay) - (by - ay) * (cx - ax)
-        nn = math.sqrt(nx * nx + ny * ny + nz * nz)
-        if nn > 0.0:
-            nx, ny, nz = nx / nn, ny / nn, nz / nn
-        else:
-            nx, ny, nz = 0.0, 0.0, 1.0
+        nx, ny, nz = fx, fy, fz
     return radius - d, nx, ny, nz, qx, qy, qz, feature

@@ -45,12 +45,10 @@ def contact_response(normal_id, tang_id, roll_id, pp, mi, mj, delta, nx, ny, nz,
     if normal_id == 1:
         E_star = pp[mi, mj, P_E_STAR]
         Fn = hertz_normal_force(delta, v_n, R_star, E_star, m_star, pp[mi, mj, P_ALPHA])
-        k_n_tan = hertz_tangent_stiffness(delta, R_star, E_star)
     else:
         k_n = pp[mi, mj, P_KN_LIN]
         eta_n = pp[mi, mj, P_CN_LIN] * math.sqrt(m_star * k_n)
         Fn = linear_normal_force(delta, v_n, k_n, eta_n)
-        k_n_tan = k_n
 
     ftx = 0.0
     fty = 0.0
@@ -82,6 +80,10 @@ def contact_response(normal_id, tang_id, roll_id, pp, mi, mj, delta, nx, ny, nz,
             cap = w * I_star / dt
             mrx, mry, mrz = constant_torque_rolling(wx, wy, wz, mu_r, R_star, Fn, cap)
         else:
+            if normal_id == 1:
+                k_n_tan = hertz_tangent_stiffness(delta, R_star, pp[mi, mj, P_E_STAR])
+            else:
+                k_n_tan = pp[mi, mj, P_KN_LIN]
             k_r = 2.25 * k_n_tan * mu_r * mu_r * R_star * R_star
             eta_r = 2.0 * pp[mi, mj, P_ROLL_DAMP] * math.sqrt(I_star * k_r)
             mrx, mry, mrz, r0, r1, r2 = epsd_rolling(
