@@ -240,3 +240,31 @@ def test_particle_on_rotating_disk_reaches_surface_speed():
     r = math.hypot(x[0], x[1])
     v_t = (x[0] * v[1] - x[1] * v[0]) / r
     assert v_t == pytest.approx(Om * r, rel=0.02)
+
+
+@pytest.mark.parametrize("rolling", ["constant_torque", "epsd"])
+@pytest.mark.parametrize("theta_deg", [4.0, 8.0])
+def test_rolling_resistance_on_incline(rolling, theta_deg):
+    # Sphere on an incline, no slip (mu = 0.8), rolling resistance mu_r = 0.1: the torque
+    # needed to hold it is m g sin(theta) R <= mu_r R m g cos(theta), so it stays at rest
+    # for tan(theta) < mu_r (4 deg: 0.070) and otherwise rolls at
+    # a = (5/7) g (sin(theta) - mu_r cos(theta)) (8 deg: torque fully mobilised).
+    # 3% for the static case is on a tiny creep speed (checked absolutely), 2% on a.
+    mu_r, th, g = 0.1, math.radians(theta_deg), 9.81
+    m = sphere_mass(R)
+    delta = (m * g * math.cos(th) / (4.0 / 3.0 * e_star() * math.sqrt(R))) ** (2.0 / 3.0)
+    _, st, sol = make_system([[0, 0, R - delta]], R, walls=[FLOOR], restitution=0.5, friction=0.8,
+                             rolling_friction=mu_r, rolling=rolling,
+                             gravity=(g * math.sin(th), 0.0, -g * math.cos(th)))
+    dt = 2e-6
+    ts, vs = [], []
+    for k in range(6000):
+        sol.step(st, dt)
+        if k > 2000 and k % 25 == 0:
+            ts.append(st.time)
+            vs.append(st.v[0, 0])
+    if math.tan(th) < mu_r:
+        assert abs(st.v[0, 0]) < 2e-4  # at rest (elastic creep of the springs only)
+    else:
+        a = _fit_acceleration(np.array(ts), np.array(vs))
+        assert a == pytest.approx(5.0 / 7.0 * g * (math.sin(th) - mu_r * math.cos(th)), rel=0.02)

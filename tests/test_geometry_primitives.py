@@ -36,7 +36,7 @@ def test_param_rows_follow_documented_layout():
     (lambda: Cylinder([0, 0, 0], [0, 0, 1], -1.0, 0, 1), "Cylinder.radius"),
     (lambda: Cylinder([0, 0, 0], [0, 0, 0], 1.0, 0, 1), "Cylinder.axis_dir"),
     (lambda: Cylinder([0, 0, 0], [0, 0, 1], 1.0, 1, 1), "Cylinder.z_max"),
-    (lambda: Cylinder([0, 0, 0], [0, 0, 1], 1.0, 0, 1, "both"), "Cylinder.side"),
+    (lambda: Cylinder([0, 0, 0], [0, 0, 1], 1.0, 0, 1, "sideways"), "Cylinder.side"),
     (lambda: Plane([0, 0, 0], [0, 0, 0]), "Plane.normal"),
     (lambda: Plane([0, 0], [0, 0, 1]), "Plane.point"),
     (lambda: Plane([0, 0, np.nan], [0, 0, 1]), "Plane.point"),

@@ -5,7 +5,7 @@ from stl import Mode
 from stl import mesh as npstl
 
 from granulab.geometry import TriangleMesh, box_mesh
-from granulab.io.stl import STLFormatError, read_stl, write_stl
+from granulab.io.stl import STLFormatError, _read_ascii_fast, read_stl, write_stl
 
 
 def _tris(n=7, seed=1):
@@ -73,6 +73,7 @@ endsolid part2
 """
     p = tmp_path / "v.stl"
     p.write_text(text.replace("\n", "\r\n"))
+    assert _read_ascii_fast(p.read_bytes()) is not None  # the vectorised path handles it
     back = read_stl(p)
     np.testing.assert_array_equal(back, [[[0, 0, 0], [1, 0, 0], [0, 1, 0]],
                                          [[1e-3, 2e-3, -3.5], [4, 5, 6], [7, 8, 9]]])
@@ -85,12 +86,15 @@ GOOD_FACET = "facet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 1 0 0\nvertex
 
 
 @pytest.mark.parametrize("content, match", [
-    ("solid x\n" + GOOD_FACET.replace("vertex 0 1 0\n", "") + "endsolid x\n", "facet 0 has 2 vertices"),
+    ("solid x\n" + GOOD_FACET + GOOD_FACET.replace("vertex 0 1 0\n", "") + "endsolid x\n",
+     r"facet 1 \(line 9\) is malformed"),
     ("solid x\n" + GOOD_FACET.replace("vertex 1 0 0", "vertex 1 0.0.0 0") + "endsolid x\n",
      "non-numeric"),
-    ("solid x\n" + GOOD_FACET.replace("endloop\n", "") + "endsolid x\n", "endloop"),
+    ("solid x\n" + GOOD_FACET.replace("endloop\n", "") + "endsolid x\n", "facet 0 .* malformed"),
+    ("solid x\n" + GOOD_FACET + "endfacet\nendsolid x\n", "1 'endfacet'|2 'endfacet'"),
     ("solid x\n" + GOOD_FACET.replace("vertex 0 0 0", "vertex 0 nan 0") + "endsolid x\n",
      "non-finite"),
+    ("solid x\n" + GOOD_FACET, "does not end with 'endsolid'"),
     ("this is not an stl file at all, not even close to one. " * 3, "not an STL file"),
 ])
 def test_malformed_ascii_names_file(tmp_path, content, match):

@@ -31,6 +31,7 @@ import numpy as np
 from .backend import get_backend
 from .config import Case, dump_case, load_case
 from .dem.build import build_dem
+from .dem.flow import ParticleFlow
 from .dem.solver import DEMSolver
 from .errors import SimulationDiverged
 from .io import (PvdSeries, ResultsStore, atomic_write_text, load_latest_checkpoint,
@@ -66,6 +67,9 @@ class Simulation:
         self.dt = case.run.dt
         self.model, self.state, self.rng = build_dem(case, self.backend)
         self.solver = DEMSolver(self.model, self.backend)
+        self.flow = ParticleFlow(case, self.rng, self.dt)
+        if self.state.n:
+            self.flow.next_pid = self.state.n
         self.n_output = max(1, round(case.run.output_interval / self.dt))
         self.n_checkpoint = max(1, round(case.run.checkpoint_interval / self.dt))
         self.snapshot_index = 0
@@ -142,6 +146,7 @@ class Simulation:
                 "contacts": float(xp.sum(st.contacts.touch)) if st.contacts.touch.size else 0.0,
                 "collisions": float(xp.sum(st.coll[:, 0])),
             })
+            row.update({k: float(v) for k, v in self.flow.counters().items()})
             for k, name in enumerate(self.model.walls.names):
                 row[f"wall_force[{name}]"] = float(xp.sum(st.wall_tally[:, k, 2]))
                 row[f"wall_impacts[{name}]"] = float(xp.sum(st.wall_tally[:, k, 0]))
@@ -180,20 +185,20 @@ class Simulation:
         arrays["wall_params"] = self.model.walls.params
         arrays["wall_kin"] = self.model.walls.kin
         meta = {"rebuilds": st.contacts.rebuilds, "contacts_valid": st.contacts.valid,
-                "rng": self.rng.bit_generator.state, "dt": self.dt}
+                "rng": self.rng.bit_generator.state, "dt": self.dt,
+                "flow": self.flow.state_dict()}
         return save_checkpoint(self.out_dir, st.step_count, st.time, arrays, meta,
                                keep=self.case.run.checkpoints_kept)
 
     def _restore(self, ck) -> None:
         st = self.state
         st.load_host(ck.arrays, ck.time, ck.step, bool(ck.meta["contacts_valid"]))
-        st.n = st.x.shape[0]
-        st.contacts.n = st.n
         st.contacts.rebuilds = int(ck.meta["rebuilds"])
         self.model.walls.params[...] = ck.arrays["wall_params"]
         self.model.walls.kin[...] = ck.arrays["wall_kin"]
         self.solver._upload_walls()
         self.rng.bit_generator.state = ck.meta["rng"]
+        self.flow.load_state_dict(ck.meta["flow"])
         self.solver.forces_ready = True  # forces of the last step are in the state
 
     # ------------------------------------------------------------------ run
@@ -226,6 +231,8 @@ class Simulation:
                 self.solver.step(st, dt)
                 k = st.step_count
                 st.time = k * dt  # no drift of the clock over millions of steps
+                if self.flow:
+                    self.flow.apply(st, k, st.time, dt)
                 if k % self.n_output == 0:
                     self._write_output()
                 if k % self.n_checkpoint == 0:

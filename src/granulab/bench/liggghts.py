@@ -53,6 +53,12 @@ physics held identical to granulab's case):
 The throughput reported is ``atoms * steps / loop_time`` from LIGGGHTS's own
 ``Loop time of X on P procs for S steps with N atoms`` line, which excludes the setup
 (reading the data file, the first neighbour build).
+
+Measuring: Open MPI ranks busy-poll while they wait for their neighbour, so on a
+machine where other processes compete for the cores a P-rank LIGGGHTS run slows down
+far more than a threaded code does (on a shared 2-core box at load 4-5 the same
+20 000-particle, 2-rank run took 5.5 s to 98 s).  Compare on an otherwise idle machine,
+interleave the two codes, repeat, and report the best of N with the load average.
 """
 from __future__ import annotations
 

@@ -332,13 +332,7 @@ def _apply_face(grid, arrays: BoundaryArrays, axis, side, specs, density):
         if not np.any(eff > 0.0):
             raise CFDInputError(key, "region", f"a region overlapping the open part of face "
                                 f"{z.face}", "the inlet lies outside the domain or in a solid")
-        max_cov = float(eff.max())
-        if max_cov < 0.5:
-            h = min(grid.spacing[ta], grid.spacing[tb])
-            raise GridResolutionError(
-                "grid.spacing", grid.spacing, f"<= {2.0 * max_cov * h:.3g} m across face "
-                f"{z.face}", f"inlet zone '{z.name}' is narrower than half a cell: no face "
-                f"is more than {max_cov:.0%} covered; the grid is too coarse for the geometry")
+        _check_zone_resolved(grid, z, axis, ta, tb, eff)
         area = float(np.sum(cov * open_area))
         U = z.velocity if z.velocity is not None else z.mass_flow / (density * area)
         share = U * cov * phi_f  # volume flow per full face area [m/s]
@@ -397,6 +391,22 @@ def _apply_face(grid, arrays: BoundaryArrays, axis, side, specs, density):
             arrays.flags[ghost[sel]] = WALL
         else:
             arrays.flags[ghost[sel]] = WALL
+
+
+def _check_zone_resolved(grid, zone, axis, ta, tb, cov, min_full=0.1) -> None:
+    """Refuse a zone that fully covers too few faces: at least ``min_full`` of its area
+    must lie on faces entirely inside it, else it is narrower than about a cell."""
+    area = grid.face_area(axis)
+    full = float(np.sum(cov[cov >= 0.99])) / float(np.sum(cov))
+    if full >= min_full:
+        return
+    h = min(grid.spacing[ta], grid.spacing[tb])
+    n_partial = int(np.count_nonzero((cov > 0.0) & (cov < 0.99)))
+    width = float(np.sum(cov)) * area / max(0.5 * n_partial * h, 1e-30)
+    raise GridResolutionError(
+        "grid.spacing", grid.spacing, f"<= {0.5 * width:.2g} m (half the zone width) across "
+        f"face {zone.face}", f"inlet zone '{zone.name}' is about {width:.2g} m wide and only "
+        f"{full:.0%} of it lies on whole faces; the grid is too coarse for the geometry")
 
 
 def _apply_jets(grid, arrays: BoundaryArrays, jets: Sequence[Jet], density: float):

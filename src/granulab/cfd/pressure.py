@@ -219,7 +219,8 @@ def cg_update(t, x, r, p, q, alpha):
 
 @kernel
 def axpby_mask(t, y, a, x, b, mask, c):
-    """y = a x + b y + c mask."""
+    """y = a x + b y + c mask (y must not be passed again as x: the CUDA simulator
+    copies each argument back separately)."""
     y[t] = a * x[t] + b * y[t] + c * mask[t]
 
 
@@ -377,7 +378,7 @@ class PressureSolver:
     def _project(self, v) -> None:
         if self.singular and self.n_active:
             mean = float(self.backend.xp.dot(v, self.mask)) / self.n_active
-            axpby_mask(self.backend, v.size, v, 0.0, v, 1.0, self.mask, -mean)
+            axpby_mask(self.backend, v.size, v, 0.0, self.mask, 1.0, self.mask, -mean)
 
     # -- solve ------------------------------------------------------------------
     def solve(self, b, x) -> tuple[int, float]:

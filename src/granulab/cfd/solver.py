@@ -235,7 +235,7 @@ class GasSolver:
         ps.update_coefficients()
         continuity_balance(be, grid.n_cells, self.vel_star, self.eps_old, self.eps_new,
                            self.open_fraction, self.mass_source, self.flags, self.dims,
-                           self.h, dt, inv_rho, 0, self.rhs, self.rhs, self.rhs)
+                           self.h, dt, inv_rho, 0, self.rhs, ps.p, ps.q)
         iterations, residual = ps.solve(self.rhs, self.correction)
         if not (residual <= m.pressure.tolerance):
             raise PressureSolveError(iterations=iterations, residual=residual,

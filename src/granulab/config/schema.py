@@ -193,6 +193,35 @@ class ParticleBlock(Strict):
     velocity: Vec3 = Field([0.0, 0.0, 0.0], description="initial velocity [m/s]")
 
 
+class PourSpec(Strict):
+    """Continuous insertion of particles into a region at a rate."""
+
+    name: str = "pour"
+    material: str
+    size: SizeSpec
+    region: RegionSpec
+    rate: float | None = Field(None, gt=0, description="particles per second [1/s]")
+    mass_rate: float | None = Field(None, gt=0, description="mass flow [kg/s] (alternative to rate)")
+    velocity: Vec3 = Field([0.0, 0.0, 0.0], description="velocity of inserted particles [m/s]")
+    start: float = Field(0.0, ge=0, description="start time [s]")
+    stop: float | None = Field(None, gt=0, description="stop time [s] (default: never)")
+    interval: Positive = Field(1e-3, description="insertion is attempted every interval [s]")
+
+    @model_validator(mode="after")
+    def _one_rate(self):
+        if (self.rate is None) == (self.mass_rate is None):
+            raise ValueError("give exactly one of rate [1/s] or mass_rate [kg/s]")
+        return self
+
+
+class OutletSpec(Strict):
+    """Particles whose centre enters the region are removed and counted."""
+
+    name: str = "outlet"
+    region: RegionSpec
+    interval: Positive = Field(1e-3, description="removal is checked every interval [s]")
+
+
 class OutputSettings(Strict):
     vtk: bool = Field(True, description="write particles/*.vtp (+ fluid/*.vtr) with .pvd series")
     hdf5: bool = Field(True, description="write results.h5 (series, snapshots, events)")
@@ -210,6 +239,8 @@ class Case(Strict):
     interactions: list[InteractionSpec] = Field(..., min_length=1)
     walls: list[WallSpec] = Field(default_factory=list)
     particles: list[ParticleBlock] = Field(default_factory=list)
+    pour: list[PourSpec] = Field(default_factory=list)
+    outlets: list[OutletSpec] = Field(default_factory=list)
     output: OutputSettings = Field(default_factory=OutputSettings)
 
     # set by the loader: where relative paths are resolved and errors are reported
@@ -243,8 +274,11 @@ class Case(Strict):
         for k, p in enumerate(self.particles):
             if p.material not in names:
                 raise ValueError(f"particles.{k}.material: unknown material {p.material!r}; defined: {', '.join(names)}")
+        for k, p in enumerate(self.pour):
+            if p.material not in names:
+                raise ValueError(f"pour.{k}.material: unknown material {p.material!r}; defined: {', '.join(names)}")
         pairs = {frozenset(it.materials) for it in self.interactions}
-        used = sorted({p.material for p in self.particles})
+        used = sorted({p.material for p in self.particles} | {p.material for p in self.pour})
         partners = set(used) | {w.material for w in self.walls}
         for a in used:
             for b in sorted(partners):

@@ -201,6 +201,48 @@ class NeighborList:
         self.valid = True
         self.rebuilds += 1
 
+    def resize(self, keep, n_new: int) -> None:
+        """Renumber the list after particles were removed and/or appended.
+
+        ``keep`` (device int array): old indices of the particles kept, increasing;
+        ``n_new`` particles are appended after them with empty lists.  Entries
+        whose partner was removed are dropped; every other entry keeps its history.
+        The list stays valid (new particles get their lists at the next rebuild, which
+        the caller forces).
+        """
+        xp = self.be.xp
+        n_old = self.n
+        n_keep = int(keep.shape[0])
+        n = n_keep + int(n_new)
+        new_index = xp.full(n_old + 1, -1, dtype=np.int64)
+        new_index[keep] = xp.arange(n_keep, dtype=np.int64)
+        counts = self.start[1:] - self.start[:-1]
+        owner = xp.repeat(xp.arange(n_old, dtype=np.int64), counts)
+        new_owner = new_index[owner]
+        new_j = new_index[self.j.astype(np.int64)]
+        ok = (new_owner >= 0) & (new_j >= 0)
+        # keep is increasing, so surviving entries stay grouped by (renumbered) owner
+        new_owner = new_owner[ok]
+        self.j = new_j[ok].astype(np.int32)
+        self.hist = self.hist[ok]
+        self.touch = self.touch[ok]
+        start = xp.zeros(n + 1, dtype=np.int64)
+        start[1:] = xp.cumsum(xp.bincount(new_owner, minlength=n))
+        self.start = start
+        x_ref = xp.zeros((n, 3))
+        x_ref[:n_keep] = self.x_ref[keep]
+        self.x_ref = x_ref
+        self.reset_workspace(n)
+
+    def reset_workspace(self, n: int) -> None:
+        """(Re)allocate the per-particle work arrays for ``n`` particles."""
+        xp = self.be.xp
+        self.n = n
+        self._disp2 = xp.zeros(n)
+        self._counts = xp.zeros(n, dtype=np.int64)
+        self._key = xp.zeros(n, dtype=np.int64)
+        self._identity = xp.arange(n, dtype=np.int64)
+
     @property
     def pairs(self) -> int:
         return int(self.j.shape[0])

@@ -81,6 +81,41 @@ class ParticleState:
         nl = self.contacts
         nl.x_ref = nl.x_ref[order]
 
+    def resize(self, keep, new: dict[str, np.ndarray] | None = None) -> None:
+        """Keep the particles ``keep`` (device or host int array of indices, in order) and
+        append the particles in ``new`` (host arrays: positions, radii, density, and
+        optionally material, velocities, pids).  Contact history of kept pairs survives;
+        the next step rebuilds the neighbour list."""
+        xp = self.be.xp
+        keep = xp.asarray(keep, dtype=np.int64)
+        n_new = 0 if new is None else len(new["radii"])
+        for name in self.particle_array_names():
+            a = getattr(self, name)[keep]
+            if n_new:
+                pad = xp.zeros((n_new,) + a.shape[1:], dtype=a.dtype)
+                if name == "slot_tri":
+                    pad[...] = -1
+                a = xp.concatenate([a, pad])
+            setattr(self, name, a)
+        n_keep = int(keep.shape[0])
+        self.contacts.resize(keep, n_new)
+        self.n = n_keep + n_new
+        if n_new:
+            sl = slice(n_keep, self.n)
+            r = np.asarray(new["radii"], dtype=np.float64)
+            rho = np.broadcast_to(np.asarray(new["density"], dtype=np.float64), r.shape)
+            m = rho * 4.0 / 3.0 * np.pi * r ** 3
+            self.x[sl] = xp.asarray(np.asarray(new["positions"], dtype=np.float64))
+            self.radius[sl] = xp.asarray(r)
+            self.mass[sl] = xp.asarray(m)
+            self.inertia[sl] = xp.asarray(0.4 * m * r ** 2)
+            if "material" in new:
+                self.material[sl] = xp.asarray(np.asarray(new["material"], dtype=np.int32))
+            if "velocities" in new:
+                self.v[sl] = xp.asarray(np.asarray(new["velocities"], dtype=np.float64))
+            self.pid[sl] = xp.asarray(np.asarray(new["pids"], dtype=np.int64))
+        self.contacts.valid = False
+
     def set_particles(self, positions, radii, density, material=None, velocities=None,
                       pids=None) -> None:
         """Fill from host arrays: positions (N,3) [m], radii (N,) [m], density (N,) or
@@ -136,5 +171,7 @@ class ParticleState:
         nl.touch = xp.asarray(d["nl_touch"])
         nl.x_ref = xp.asarray(d["nl_x_ref"])
         nl.valid = contacts_valid
+        self.n = int(self.x.shape[0])
+        nl.reset_workspace(self.n)
         self.time = time
         self.step_count = step

@@ -12,6 +12,7 @@ vertex order where needed).  Coordinates are returned as stored (apply
 from __future__ import annotations
 
 import logging
+import re
 from pathlib import Path
 
 import numpy as np
@@ -33,48 +34,109 @@ def _read_binary(data: bytes, path: Path) -> np.ndarray:
     return records["vertices"].astype(np.float64).reshape(count, 3, 3)
 
 
+_NUM = rb"(\S+)"
+_WS = rb"\s+"
+_FACET_RE = re.compile(
+    rb"facet\s+normal\s+\S+\s+\S+\s+\S+\s+outer\s+loop"
+    + (_WS + rb"vertex" + (_WS + _NUM) * 3) * 3
+    + rb"\s+endloop\s+endfacet(?=\s|$)",
+    re.IGNORECASE,
+)
+_FACET_START_RE = re.compile(rb"(?<![a-z])facet\s+normal\s", re.IGNORECASE)
+
+
+_KEYWORDS = {0: b"facet", 1: b"normal", 5: b"outer", 6: b"loop", 7: b"vertex", 11: b"vertex",
+             15: b"vertex", 19: b"endloop", 20: b"endfacet"}
+_COORD_COLUMNS = [8, 9, 10, 12, 13, 14, 16, 17, 18]
+_CHUNK_BYTES = 1 << 23
+
+
+def _without_solid_lines(lower: bytes) -> bytes | None:
+    """``lower`` without its 'solid name' / 'endsolid name' lines (None if 'solid' occurs
+    elsewhere)."""
+    pieces = []
+    pos = 0
+    while True:
+        k = lower.find(b"solid", pos)
+        if k < 0:
+            break
+        line_start = lower.rfind(b"\n", 0, k) + 1
+        line_end = lower.find(b"\n", k)
+        line_end = len(lower) if line_end < 0 else line_end
+        if lower[line_start:k].strip() not in (b"", b"end") or line_start < pos:
+            return None
+        pieces.append(lower[pos:line_start])
+        pos = line_end
+    pieces.append(lower[pos:])
+    return b" ".join(pieces)
+
+
+def _read_ascii_fast(data: bytes) -> np.ndarray | None:
+    """Vectorised parse of a well-formed ASCII STL (21 tokens per facet), in chunks of
+    ~8 MB; None when anything does not fit (the checking parser then names the problem)."""
+    lower = _without_solid_lines(data.lower())
+    if lower is None:
+        return None
+    parts = []
+    pos = 0
+    while pos < len(lower):
+        end = lower.find(b"endfacet", pos + _CHUNK_BYTES)
+        end = len(lower) if end < 0 else end + len(b"endfacet")
+        toks = np.array(lower[pos:end].split())
+        pos = end
+        if toks.size == 0:
+            continue
+        if toks.size % 21:
+            return None
+        t = toks.reshape(-1, 21)
+        if not all(np.all(t[:, c] == kw) for c, kw in _KEYWORDS.items()):
+            return None
+        try:
+            parts.append(t[:, _COORD_COLUMNS].astype(np.float64))
+        except ValueError:
+            return None
+    if not parts:
+        return np.zeros((0, 3, 3))
+    return np.concatenate(parts).reshape(-1, 3, 3)
+
+
 def _read_ascii(data: bytes, path: Path) -> np.ndarray:
-    try:
-        text = data.decode("ascii")
-    except UnicodeDecodeError as exc:
+    """Parse ASCII STL: the vectorised reader, else facet by facet with precise errors."""
+    if data.isascii() and b"endsolid" in data[-4096:].lower():
+        fast = _read_ascii_fast(data)
+        if fast is not None:
+            return fast
+    if not data.isascii():
+        bad = next(k for k, b in enumerate(data) if b > 127)
         raise STLFormatError(
             f"{path}: neither binary STL (size {len(data)} bytes is not 84 + 50 x count) "
-            f"nor ASCII STL (non-ASCII byte at offset {exc.start})") from None
-    tokens = np.array(text.split())
-    if tokens.size == 0 or tokens[0].lower() != "solid":
-        raise STLFormatError(f"{path}: ASCII STL must start with 'solid' "
-                             f"(and a binary STL of {len(data)} bytes has the wrong size)")
-    lower = np.char.lower(tokens)
-    facet_at = np.flatnonzero(lower == "facet")
-    vertex_at = np.flatnonzero(lower == "vertex")
-    n_end = int(np.count_nonzero(lower == "endfacet"))
-    n_loop = int(np.count_nonzero(lower == "outer"))
-    n_endloop = int(np.count_nonzero(lower == "endloop"))
-    n = facet_at.size
-    if not (n_end == n and n_loop == n and n_endloop == n):
-        raise STLFormatError(f"{path}: ASCII STL has {n} 'facet', {n_loop} 'outer loop', "
-                             f"{n_endloop} 'endloop' and {n_end} 'endfacet' keywords; "
-                             "each facet needs one of each")
-    # exactly three vertices between consecutive 'facet' keywords
-    per_facet = np.diff(np.searchsorted(vertex_at, np.append(facet_at, tokens.size)))
-    bad = np.flatnonzero(per_facet != 3)
-    if bad.size:
-        raise STLFormatError(f"{path}: ASCII STL facet {int(bad[0])} has {int(per_facet[bad[0]])} "
-                             "vertices; a facet needs exactly 3")
-    if n and vertex_at[-1] + 3 >= tokens.size:
-        raise STLFormatError(f"{path}: ASCII STL ends inside a vertex line")
-    coord_tokens = tokens[vertex_at[:, None] + np.arange(1, 4)[None, :]]
-    try:
-        coords = coord_tokens.astype(np.float64)
-    except ValueError:
-        for k, row in enumerate(coord_tokens):
-            try:
-                row.astype(np.float64)
-            except ValueError:
-                raise STLFormatError(f"{path}: ASCII STL vertex {k} (facet {k // 3}) has "
-                                     f"non-numeric coordinates {' '.join(row)!r}") from None
-        raise  # pragma: no cover
-    return coords.reshape(n, 3, 3)
+            f"nor ASCII STL (non-ASCII byte at offset {bad})")
+    starts = [m.start() for m in _FACET_START_RE.finditer(data)]
+    n = len(starts)
+    out = np.empty((n, 9), dtype=np.float64)
+    k = 0
+    for m in _FACET_RE.finditer(data):
+        if k >= n or m.start() != starts[k]:
+            break
+        try:
+            out[k] = [float(g) for g in m.groups()]
+        except ValueError:
+            line = data.count(b"\n", 0, m.start()) + 1
+            raise STLFormatError(f"{path}: ASCII STL facet {k} (line {line}) has a non-numeric "
+                                 f"vertex coordinate in {m.group(0).split()[6:]!r}") from None
+        k += 1
+    if k != n:
+        line = data.count(b"\n", 0, starts[k]) + 1
+        raise STLFormatError(f"{path}: ASCII STL facet {k} (line {line}) is malformed; expected "
+                             "'facet normal nx ny nz / outer loop / 3 x vertex x y z / endloop / "
+                             "endfacet'")
+    lower = data.lower()
+    n_end = lower.count(b"endfacet")
+    if n_end != n:
+        raise STLFormatError(f"{path}: ASCII STL has {n} 'facet normal' but {n_end} 'endfacet' keywords")
+    if b"endsolid" not in lower[-4096:]:
+        raise STLFormatError(f"{path}: ASCII STL does not end with 'endsolid' (truncated?)")
+    return out.reshape(n, 3, 3)
 
 
 def read_stl(path) -> np.ndarray:
