@@ -159,3 +159,13 @@ def test_every_shipped_case_runs_a_few_steps(tmp_path, name):
     assert np.all(np.isfinite(sim.state.x))
     assert (tmp_path / "out" / "particles.pvd").exists()
     assert (tmp_path / "out" / "results.h5").exists()
+
+
+def test_scale_link_cli_reproduces_table_3_3():
+    # 002 table 3.3: d_p 1 -> 4 mm, rho_p 1460 -> 366 kg/m^3, Ar = 35 275.76 (g = 9.8)
+    r = run_cli("scale", "link", "--d-p", "0.001", "--rho-p", "1460", "--rho-g", "1.18415",
+                "--nu-g", "1.85e-5", "--k", "4", "--bed-mass", "2", "--g", "9.8")
+    assert r.returncode == 0, r.stderr
+    assert "35275.8" in r.stdout and "0.004" in r.stdout and "365.888" in r.stdout
+    r = run_cli("scale", "link", "--d-p", "-0.001", "--rho-p", "1460", "--k", "4", "--bed-mass", "2")
+    assert r.returncode == 2 and "d_p" in r.stderr

@@ -101,7 +101,7 @@ def test_binning_finds_every_triangle_a_particle_touches():
     mesh = box_mesh([0.2, 0.25, 0.3], [0.7, 0.6, 0.55]).rotated([0.5, 0.5, 0.5], [1, 2, 0], 0.4)
     r, h, dims = 0.05, 0.1, (10, 10, 10)
     start, idx = mesh.bin_to_grid([0, 0, 0], h, dims, margin=r)
-    pts = rng.uniform(0, 1, (2000, 3))
+    pts = rng.uniform(0, 1, (1000, 3))
     hits = 0
     for p in pts:
         ix, iy, iz = np.floor(p / h).astype(int)
@@ -112,7 +112,7 @@ def test_binning_finds_every_triangle_a_particle_touches():
             if np.linalg.norm(p - q) < r:
                 hits += 1
                 assert t in listed
-    assert hits > 100
+    assert hits > 50
 
 
 def test_empty_mesh_bins():

@@ -129,6 +129,63 @@ def run(case: Optional[str] = typer.Argument(None, help="case TOML file or shipp
                   f"({summary.particle_steps_per_s:.3g} particle-steps/s); results in {summary.out_dir}")
 
 
+scale_app = typer.Typer(help="Similarity scaling of a fluidised bed (prints original, scaled, invariants).")
+app.add_typer(scale_app, name="scale")
+
+
+def _print_rows(title: str, rows) -> None:
+    from rich.table import Table
+
+    t = Table(title=title)
+    for col in ("quantity", "original", "scaled", "unit"):
+        t.add_column(col, justify="right" if col in ("original", "scaled") else "left")
+    for name, a, b, unit in rows:
+        fa = f"{a:.6g}" if isinstance(a, (int, float)) else str(a)
+        fb = f"{b:.6g}" if isinstance(b, (int, float)) else str(b)
+        t.add_row(str(name), fa, fb, str(unit))
+    Console().print(t)
+
+
+@scale_app.command("link")
+def scale_link(d_p: float = typer.Option(..., help="particle diameter [m]"),
+               rho_p: float = typer.Option(..., help="particle density [kg/m^3]"),
+               rho_g: float = typer.Option(1.2, help="gas density [kg/m^3]"),
+               nu_g: float = typer.Option(1.5e-5, help="gas kinematic viscosity [m^2/s]"),
+               k: float = typer.Option(..., help="particle size factor d_p2/d_p1 (> 1)"),
+               bed_mass: float = typer.Option(..., help="bed mass [kg] (gives the particle numbers)"),
+               g: float = typer.Option(9.81, help="gravity [m/s^2] (002 table 3.3 uses 9.8)")):
+    """Link et al. (002 eqs (12)-(14)): keep U_mf, Ar, Re_mf; larger, lighter particles."""
+    from .scaling import link_scaling
+
+    try:
+        res = link_scaling(d_p, rho_p, rho_g, nu_g, k, bed_mass=bed_mass, g=g)
+    except ValueError as err:
+        _fail(str(err), EXIT_BAD_INPUT)
+    _print_rows("Link et al. similarity scaling (002 table 3.3)", res.table())
+
+
+@scale_app.command("borner")
+def scale_borner(n_p: float = typer.Option(..., "--n-p", help="original particle number"),
+                 d_p: float = typer.Option(..., help="particle diameter [m]"),
+                 rho_p: float = typer.Option(..., help="particle density [kg/m^3]"),
+                 n_p_scaled: float = typer.Option(..., "--n-p-scaled", help="particle number of the model"),
+                 rho_g: float = typer.Option(1.2, help="gas density [kg/m^3]"),
+                 nu_g: float = typer.Option(1.5e-5, help="gas kinematic viscosity [m^2/s]"),
+                 u: Optional[float] = typer.Option(None, help="gas velocity [m/s] (for Re)"),
+                 d_droplet: Optional[float] = typer.Option(None, help="droplet diameter [m]"),
+                 rho_droplet: Optional[float] = typer.Option(None, help="droplet density [kg/m^3]"),
+                 spray_mass_flow: Optional[float] = typer.Option(None, help="spray rate [kg/s]")):
+    """Börner et al. (004 eqs (7)-(17)): keep bed mass, Ar, Re; droplets scaled too."""
+    from .scaling import borner_scaling
+
+    try:
+        res = borner_scaling(n_p, d_p, rho_p, rho_g, nu_g, n_p_scaled, u=u, d_droplet=d_droplet,
+                             rho_droplet=rho_droplet, spray_mass_flow=spray_mass_flow)
+    except ValueError as err:
+        _fail(str(err), EXIT_BAD_INPUT)
+    _print_rows("Börner et al. similarity scaling (004 eqs (7)-(17))", res.table())
+
+
 @app.command()
 def cases():
     """List the shipped cases."""

@@ -58,10 +58,12 @@ def _closed_behind(i, j, k, d, s, flags, nx, ny, nz, px, py, pz):
 
 @kernel
 def momentum_predictor(t, vel, vel_star, hist, G, pressure, eps_old, eps_new, open_frac,
-                       beta, source, jet_momentum, mass_source, nu_eff, flags,
-                       inlet_flux, wall_vel,
+                       beta, source, jet_momentum, mass_source, nu_eff, flags, face_bc,
                        dims, h, dt, inv_rho, gx, gy, gz, c_new, c_old, scheme):
-    """u* and the level-0 pressure conductance G of face t (all three components)."""
+    """u* and the level-0 pressure conductance G of face t (all three components).
+
+    ``face_bc`` (face layout) holds the superficial inlet velocity on inlet faces and,
+    on the ghost cells of walls, the wall velocity components (disjoint entries)."""
     nx = dims[0]
     ny = dims[1]
     nz = dims[2]
@@ -97,7 +99,7 @@ def momentum_predictor(t, vel, vel_star, hist, G, pressure, eps_old, eps_new, op
         kind = flags[ghost]
         e_in = eps_new[inner]
         if kind == INLET:
-            vel_star[f] = inlet_flux[f] / (open_frac[inner] * e_in)
+            vel_star[f] = face_bc[f] / (open_frac[inner] * e_in)
             G[f] = 0.0
         elif kind == OUTLET:
             vel_star[f] = vel[f]
@@ -176,7 +178,7 @@ def momentum_predictor(t, vel, vel_star, hist, G, pressure, eps_old, eps_new, op
         m_m = eps_em * 0.5 * (vel[d * N + Pm] + vel[d * N + Em])
         # + side
         if plus_ghost:
-            wall = 0.5 * (wall_vel[c * N + Pp] + wall_vel[c * N + Ep])
+            wall = 0.5 * (face_bc[c * N + Pp] + face_bc[c * N + Ep])
             if flags[Pp] == OUTLET and flags[Ep] == OUTLET:
                 up1 = u0
                 q_p = u0
@@ -188,7 +190,7 @@ def momentum_predictor(t, vel, vel_star, hist, G, pressure, eps_old, eps_new, op
             q_p = 0.0
         # - side
         if minus_ghost:
-            wall = 0.5 * (wall_vel[c * N + Pm] + wall_vel[c * N + Em])
+            wall = 0.5 * (face_bc[c * N + Pm] + face_bc[c * N + Em])
             if flags[Pm] == OUTLET and flags[Em] == OUTLET:
                 um1 = u0
                 q_m = u0

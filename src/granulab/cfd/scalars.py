@@ -33,9 +33,12 @@ def effective_diffusivity(kappa_mol, nu_eff, nu_mol, inv_turbulent_prandtl):
 
 @kernel
 def scalar_transport(t, q_new, q, vel, eps_new, open_frac, flags, q_bc, source, src_scale,
-                     mass_source, q_jet, nu_eff, dims, h, dt, inv_rho, kappa, nu_mol,
-                     inv_prt, scheme):
-    """One explicit step of a transported scalar in interior cell t."""
+                     mass_source, nu_eff, dims, h, dt, inv_rho, kappa, nu_mol, inv_prt,
+                     scheme):
+    """One explicit step of a transported scalar in interior cell t.
+
+    ``q_bc`` holds the value entering through inlet / outlet ghost cells and, in jet
+    cells, the value the jet gas carries."""
     nx = dims[0]
     ny = dims[1]
     nz = dims[2]
@@ -104,5 +107,5 @@ def scalar_transport(t, q_new, q, vel, eps_new, open_frac, flags, q_bc, source, 
             k_n = effective_diffusivity(kappa, nu_eff[nb], nu_mol, inv_prt)
             d_f = min(phi_p, open_frac[nb]) * 0.5 * (e_p + eps_new[nb]) * 0.5 * (k_p + k_n)
             acc += d_f * area / h_d * (q_n - q0)
-    acc += vol * (source[P] * src_scale + mass_source[P] * inv_rho * (q_jet[P] - q0))
+    acc += vol * (source[P] * src_scale + mass_source[P] * inv_rho * (q_bc[P] - q0))
     q_new[P] = q0 + dt * acc / (vol * phi_p * e_p)

@@ -74,14 +74,16 @@ class GasSolver:
         self.h = be.asarray(grid.spacing_array)
         self.flags = be.asarray(arr.flags)
         self.open_fraction = be.asarray(arr.open_fraction)
-        self.inlet_flux = be.asarray(arr.inlet_flux)
-        self.wall_velocity = be.asarray(arr.wall_velocity)
+        # inlet velocities sit on boundary faces, wall velocities on ghost cells of the
+        # other components, jet scalars in interior cells: disjoint, so one array each
+        overlap = (arr.inlet_flux != 0.0) & (arr.wall_velocity != 0.0)
+        assert not np.any(overlap), "inlet and wall velocities overlap"
+        self.face_bc = be.asarray(arr.inlet_flux + arr.wall_velocity)
         self.mass_source = be.asarray(arr.mass_source)
         self.jet_momentum = be.asarray(arr.jet_momentum)
-        self.temperature_bc = be.asarray(arr.temperature_bc)
-        self.humidity_bc = be.asarray(arr.humidity_bc)
-        self.jet_temperature = be.asarray(arr.jet_temperature)
-        self.jet_humidity = be.asarray(arr.jet_humidity)
+        jets = arr.mass_source > 0.0
+        self.temperature_bc = be.asarray(np.where(jets, arr.jet_temperature, arr.temperature_bc))
+        self.humidity_bc = be.asarray(np.where(jets, arr.jet_humidity, arr.humidity_bc))
         # state
         vel = np.zeros(3 * N)
         for c in range(3):
@@ -229,7 +231,7 @@ class GasSolver:
             be, grid.n_face_threads, self.vel, self.vel_star, self.history,
             self.conductance, self.pressure, self.eps_old, self.eps_new,
             self.open_fraction, self.beta_array, self.source, self.jet_momentum,
-            self.mass_source, self.nu_eff, self.flags, self.inlet_flux, self.wall_velocity,
+            self.mass_source, self.nu_eff, self.flags, self.face_bc,
             self.dims, self.h, dt, inv_rho, gx, gy, gz, c_new, c_old, self.momentum_scheme)
         ps = self.pressure_solver
         ps.update_coefficients()
@@ -276,17 +278,17 @@ class GasSolver:
         be = self.backend
         g = self.model.gas
         inv_rho = 1.0 / self.rho
-        for name, kappa, inv_pr, scale, bc, jet, src in (
+        for name, kappa, inv_pr, scale, bc, src in (
                 ("temperature", g.thermal_diffusivity, 1.0 / g.turbulent_prandtl,
                  1.0 / (g.density * g.heat_capacity), self.temperature_bc,
-                 self.jet_temperature, self.heat_source_array),
+                 self.heat_source_array),
                 ("humidity", g.vapour_diffusivity, 1.0 / g.turbulent_schmidt, inv_rho,
-                 self.humidity_bc, self.jet_humidity, self.vapour_source_array)):
+                 self.humidity_bc, self.vapour_source_array)):
             old = getattr(self, name)
             new = getattr(self, f"_{name}_new")
             scalar_transport(be, self.grid.n_cells, new, old, self.vel, self.eps_new,
                              self.open_fraction, self.flags, bc, src, float(scale),
-                             self.mass_source, jet, self.nu_eff, self.dims, self.h, dt,
+                             self.mass_source, self.nu_eff, self.dims, self.h, dt,
                              inv_rho, float(kappa), self.nu, float(inv_pr), self.scalar_scheme)
             setattr(self, name, new)
             setattr(self, f"_{name}_new", old)

@@ -109,7 +109,8 @@ class CylinderWall(WallBase):
     radius: Positive = Field(..., description="[m]")
     z_min: float = Field(..., description="start along the axis [m]")
     z_max: float = Field(..., description="end along the axis [m]")
-    side: Literal["inside", "outside"] = "inside"
+    side: Literal["inside", "outside", "both"] = Field(
+        "inside", description="which side the particles are on; 'both' = thin shell (draft tube)")
 
 
 class FrustumWall(WallBase):
@@ -119,7 +120,8 @@ class FrustumWall(WallBase):
     r_bottom: float = Field(..., ge=0, description="[m]")
     r_top: float = Field(..., ge=0, description="[m]")
     height: Positive = Field(..., description="[m]")
-    side: Literal["inside", "outside"] = "inside"
+    side: Literal["inside", "outside", "both"] = Field(
+        "inside", description="which side the particles are on; 'both' = thin shell")
 
 
 class DiskWall(WallBase):
