@@ -35,7 +35,7 @@ class BedSpec:
     rolling_friction: float = 0.1
     dt: float = 1e-5             # s (>= 20 steps per contact at 1 m/s)
     skin_factor: float = 0.1     # skin = 0.1 d (LIGGGHTS: neighbor 0.2e-3 bin)
-    columns: int = 30            # bed footprint: columns x columns particles
+    columns: int = 0             # bed footprint (0: ~sqrt(N/25), at least 30: a ~25-layer bed)
     spacing: float = 1.001       # lattice spacing / d: touching columns, in contact after ~60 steps
 
 
@@ -45,8 +45,8 @@ def bed_positions(n: int, spec: BedSpec, rng: np.random.Generator):
     gravity closes the gaps.  Returns (positions (n,3), box lo, hi)."""
     d = spec.diameter
     a = spec.spacing * d
-    nx = spec.columns
-    ny = max(1, int(round(spec.columns * 2 / math.sqrt(3))))
+    nx = spec.columns or max(30, int(math.sqrt(n / 25.0)))
+    ny = max(1, int(round(nx * 2 / math.sqrt(3))))
     per_layer = nx * ny
     layers = math.ceil(n / per_layer)
     k = np.arange(n)

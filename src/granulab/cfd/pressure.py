@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from granulab.backend import Backend, kernel
+from granulab.backend import Backend, kernel, physics
 
 from .errors import CFDInputError
 from .grid import StaggeredGrid
@@ -151,63 +151,46 @@ def mg_prolong(t, x_f, x_c, active_f, nfy, nfz, ncy, ncz, cx, cy, cz):
         x_f[P] += x_c[Q]
 
 
+@physics
+def _child(d, along, I, J, K, a, b, cx, cy, cz):
+    """Fine cell with index ``along`` on axis ``d`` and transverse child offsets (a, b)
+    inside coarse cell (I, J, K) (coarsening factors cx, cy, cz)."""
+    if d == 0:
+        return along, cy * (J - 1) + 1 + a, cz * (K - 1) + 1 + b
+    if d == 1:
+        return cx * (I - 1) + 1 + a, along, cz * (K - 1) + 1 + b
+    return cx * (I - 1) + 1 + a, cy * (J - 1) + 1 + b, along
+
+
 @kernel
 def mg_coarsen(t, G_f, G_c, nfx, nfy, nfz, ncx, ncy, ncz, cx, cy, cz, px, py, pz):
-    """Coarse conductances of coarse cell t's +faces (and of the domain's -faces)."""
+    """Coarse conductances of coarse cell t's +faces (and of the domain's -faces): the
+    sum of the fine conductances on the coarse face over the coarsening factor."""
     I, J, K = decode_cell(t, ncy, ncz)
     Nf = (nfx + 2) * (nfy + 2) * (nfz + 2)
     Nc = (ncx + 2) * (ncy + 2) * (ncz + 2)
-    Pc = cell_flat(I, J, K, ncy, ncz)
     for d in range(3):
         if d == 0:
-            c_d = cx
-            last = min(cx * I, nfx)
-            first_cell = I == 1 and px == 0
+            c_d, ca, cb, last, first = cx, cy, cz, min(cx * I, nfx), I == 1 and px == 0
         elif d == 1:
-            c_d = cy
-            last = min(cy * J, nfy)
-            first_cell = J == 1 and py == 0
+            c_d, ca, cb, last, first = cy, cx, cz, min(cy * J, nfy), J == 1 and py == 0
         else:
-            c_d = cz
-            last = min(cz * K, nfz)
-            first_cell = K == 1 and pz == 0
+            c_d, ca, cb, last, first = cz, cx, cy, min(cz * K, nfz), K == 1 and pz == 0
         s_plus = 0.0
         s_minus = 0.0
-        for ox in range(cx):
-            fi = cx * (I - 1) + 1 + ox
-            if fi > nfx:
-                continue
-            for oy in range(cy):
-                fj = cy * (J - 1) + 1 + oy
-                if fj > nfy:
+        for a in range(ca):
+            for b in range(cb):
+                fi, fj, fk = _child(d, last, I, J, K, a, b, cx, cy, cz)
+                if fi > nfx or fj > nfy or fk > nfz:
                     continue
-                for oz in range(cz):
-                    fk = cz * (K - 1) + 1 + oz
-                    if fk > nfz:
-                        continue
-                    if d == 0:
-                        own = fi
-                    elif d == 1:
-                        own = fj
-                    else:
-                        own = fk
-                    if own == last:
-                        s_plus += G_f[d * Nf + cell_flat(fi, fj, fk, nfy, nfz)]
-                    if first_cell and own == 1:
-                        if d == 0:
-                            s_minus += G_f[d * Nf + cell_flat(0, fj, fk, nfy, nfz)]
-                        elif d == 1:
-                            s_minus += G_f[d * Nf + cell_flat(fi, 0, fk, nfy, nfz)]
-                        else:
-                            s_minus += G_f[d * Nf + cell_flat(fi, fj, 0, nfy, nfz)]
-        G_c[d * Nc + Pc] = s_plus / c_d
-        if first_cell:
-            if d == 0:
-                G_c[d * Nc + cell_flat(0, J, K, ncy, ncz)] = s_minus / c_d
-            elif d == 1:
-                G_c[d * Nc + cell_flat(I, 0, K, ncy, ncz)] = s_minus / c_d
-            else:
-                G_c[d * Nc + cell_flat(I, J, 0, ncy, ncz)] = s_minus / c_d
+                s_plus += G_f[d * Nf + cell_flat(fi, fj, fk, nfy, nfz)]
+                if first:
+                    fi, fj, fk = _child(d, 0, I, J, K, a, b, cx, cy, cz)
+                    s_minus += G_f[d * Nf + cell_flat(fi, fj, fk, nfy, nfz)]
+        G_c[d * Nc + cell_flat(I, J, K, ncy, ncz)] = s_plus / c_d
+        if first:
+            gi, gj, gk = _child(d, 0, I, J, K, 0, 0, 1, 1, 1)
+            G_c[d * Nc + cell_flat(gi, gj, gk, ncy, ncz)] = s_minus / c_d
 
 
 @kernel

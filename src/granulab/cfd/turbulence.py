@@ -23,11 +23,34 @@ def smagorinsky_viscosity(c_s, delta, strain_rate):
 
 
 @physics
-def _cell_mean(vel, a, i, j, k, N, nx, ny, nz, px, py, pz):
-    """Cell-centred velocity component a of padded cell (i, j, k)."""
-    ii, jj, kk = shift(i, j, k, a, -1, nx, ny, nz, px, py, pz)
-    return 0.5 * (vel[a * N + cell_flat(i, j, k, ny, nz)]
-                  + vel[a * N + cell_flat(ii, jj, kk, ny, nz)])
+def _velocity_gradient(vel, a, b, i, j, k, N, h, nx, ny, nz, px, py, pz):
+    """∂u_a/∂x_b at the centre of padded cell (i, j, k): the face difference for a = b,
+    else the central difference of cell-centred u_a (one-sided next to a boundary)."""
+    if a == b:
+        ii, jj, kk = shift(i, j, k, a, -1, nx, ny, nz, px, py, pz)
+        return (vel[a * N + cell_flat(i, j, k, ny, nz)]
+                - vel[a * N + cell_flat(ii, jj, kk, ny, nz)]) / h[a]
+    if b == 0:
+        ip, jp, kp, im, jm, km = clamp(i + 1, nx, px), j, k, clamp(i - 1, nx, px), j, k
+    elif b == 1:
+        ip, jp, kp, im, jm, km = i, clamp(j + 1, ny, py), k, i, clamp(j - 1, ny, py), k
+    else:
+        ip, jp, kp, im, jm, km = i, j, clamp(k + 1, nz, pz), i, j, clamp(k - 1, nz, pz)
+    Qp = cell_flat(ip, jp, kp, ny, nz)
+    Qm = cell_flat(im, jm, km, ny, nz)
+    P = cell_flat(i, j, k, ny, nz)
+    dist = 0.0
+    if Qp != P:
+        dist += h[b]
+    if Qm != P:
+        dist += h[b]
+    if dist == 0.0:
+        return 0.0
+    ii, jj, kk = shift(ip, jp, kp, a, -1, nx, ny, nz, px, py, pz)
+    up = vel[a * N + Qp] + vel[a * N + cell_flat(ii, jj, kk, ny, nz)]
+    ii, jj, kk = shift(im, jm, km, a, -1, nx, ny, nz, px, py, pz)
+    um = vel[a * N + Qm] + vel[a * N + cell_flat(ii, jj, kk, ny, nz)]
+    return 0.5 * (up - um) / dist
 
 
 @kernel
@@ -45,67 +68,15 @@ def smagorinsky_kernel(t, nu_eff, vel, flags, dims, h, nu, c_s, delta):
     if flags[P] != FLUID:
         nu_eff[P] = nu
         return
-    # g_ab = ∂u_a/∂x_b
-    g00 = 0.0
-    g01 = 0.0
-    g02 = 0.0
-    g10 = 0.0
-    g11 = 0.0
-    g12 = 0.0
-    g20 = 0.0
-    g21 = 0.0
-    g22 = 0.0
+    # 2 S_ij S_ij = Σ_i 2 g_ii² + Σ_(i<j) (g_ij + g_ji)², g_ab = ∂u_a/∂x_b
+    ss = 0.0
     for a in range(3):
-        ii, jj, kk = shift(i, j, k, a, -1, nx, ny, nz, px, py, pz)
-        diag = (vel[a * N + P] - vel[a * N + cell_flat(ii, jj, kk, ny, nz)]) / h[a]
-        for b in range(3):
-            if b == a:
-                g = diag
-            else:
-                if b == 0:
-                    ip, jp, kp = clamp(i + 1, nx, px), j, k
-                    im, jm, km = clamp(i - 1, nx, px), j, k
-                elif b == 1:
-                    ip, jp, kp = i, clamp(j + 1, ny, py), k
-                    im, jm, km = i, clamp(j - 1, ny, py), k
-                else:
-                    ip, jp, kp = i, j, clamp(k + 1, nz, pz)
-                    im, jm, km = i, j, clamp(k - 1, nz, pz)
-                Qp = cell_flat(ip, jp, kp, ny, nz)
-                Qm = cell_flat(im, jm, km, ny, nz)
-                dist = 0.0
-                if Qp != P:
-                    dist += h[b]
-                if Qm != P:
-                    dist += h[b]
-                g = 0.0
-                if dist > 0.0:
-                    g = (_cell_mean(vel, a, ip, jp, kp, N, nx, ny, nz, px, py, pz)
-                         - _cell_mean(vel, a, im, jm, km, N, nx, ny, nz, px, py, pz)) / dist
-            if a == 0:
-                if b == 0:
-                    g00 = g
-                elif b == 1:
-                    g01 = g
-                else:
-                    g02 = g
-            elif a == 1:
-                if b == 0:
-                    g10 = g
-                elif b == 1:
-                    g11 = g
-                else:
-                    g12 = g
-            else:
-                if b == 0:
-                    g20 = g
-                elif b == 1:
-                    g21 = g
-                else:
-                    g22 = g
-    # 2 S_ij S_ij with S = (g + gᵀ)/2
-    ss = 2.0 * (g00 * g00 + g11 * g11 + g22 * g22)
-    ss += (g01 + g10) ** 2 + (g02 + g20) ** 2 + (g12 + g21) ** 2
+        g = _velocity_gradient(vel, a, a, i, j, k, N, h, nx, ny, nz, px, py, pz)
+        ss += 2.0 * g * g
+        for b in range(a + 1, 3):
+            g = (_velocity_gradient(vel, a, b, i, j, k, N, h, nx, ny, nz, px, py, pz)
+                 + _velocity_gradient(vel, b, a, i, j, k, N, h, nx, ny, nz, px, py, pz))
+            ss += g * g
     nu_eff[P] = nu + smagorinsky_viscosity(c_s, delta, math.sqrt(ss))
 
 
