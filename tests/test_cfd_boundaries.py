@@ -46,6 +46,9 @@ def test_three_zone_distributor_splits_the_mass_flow_as_prescribed():
     model = GasModel(grid, gas=AIR, geometry=frac, boundaries=[*zones,
                      Outlet("top", "z+")], turbulence="smagorinsky")
     solver = GasSolver(model, BE)
+    # cut cells keep their open volume (cells under 1% open are dropped: < 1e-3 of it)
+    kept = np.sum(grid.interior(solver.open_fraction)) * grid.cell_volume
+    assert kept == pytest.approx(np.sum(frac) * grid.cell_volume, rel=1e-3)
     eps = np.ones(grid.shape)
     eps[:, :, :3] = 0.5
     solver.initialize_gas_fraction(eps)
@@ -158,3 +161,28 @@ def test_temperature_step_advects_with_the_gas_without_overshoot(porous):
         expected = U * t
     assert abs(_front(grid, T, 325.0) - expected) < 0.75e-3  # < 0.75 cell
     assert T.max() <= 350.0 + 0.5 and T.min() >= 300.0 - 0.5
+
+
+def test_restart_continues_bit_identically():
+    grid = StaggeredGrid((4, 4, 6), 0.01)
+
+    def solver():
+        model = GasModel(grid, gas=AIR, turbulence="smagorinsky",
+                         boundaries=[InletZone("in", "z-", velocity=0.5, temperature=320.0),
+                                     Outlet("top", "z+")])
+        return GasSolver(model, BE)
+
+    a = solver()
+    for _ in range(4):
+        a.step(1e-3)
+    b = solver()
+    for _ in range(2):
+        b.step(1e-3)
+    saved = b.state_dict()
+    c = solver()
+    c.load_state_dict(saved)
+    for _ in range(2):
+        c.step(1e-3)
+    for name, arr in a.state_dict().items():
+        assert np.array_equal(np.asarray(arr), np.asarray(c.state_dict()[name])), name
+    assert c.time == a.time and c.step_count == 4

@@ -13,7 +13,6 @@ import sys
 from pathlib import Path
 
 import numpy as np
-import pytest
 
 STEPS = 2
 DT = 2e-4
@@ -37,7 +36,7 @@ def run_case(backend) -> dict[str, np.ndarray]:
         jets=[Jet("nozzle", (0.02, 0.015, 0.035), (0, 0, -1), mass_flow=2e-5,
                   diameter=2e-3, temperature=320.0, humidity=0.02)],
         turbulence="smagorinsky", momentum_scheme="tvd", scalar_scheme="tvd",
-        pressure=PressureSettings(tolerance=1e-9, sweeps=1, coarsest_sweeps=2),
+        pressure=PressureSettings(tolerance=1e-7, sweeps=1, coarsest_sweeps=1, max_levels=2),
         initial_temperature=295.0, initial_humidity=0.005)
     solver = GasSolver(model, backend)
     xc = grid.cell_centres()

@@ -188,6 +188,10 @@ def test_divergence_and_pressure_failures_carry_numbers():
     with pytest.raises(CFDDivergenceError) as e:
         GasSolver(model, BE).step(0.05)  # Courant number 10 with 2 m/s in 1 cm cells
     assert e.value.max_cfl > 2.0 and e.value.step == 1
+    nan = GasSolver(model, BE)
+    nan.beta[1, 1, 1] = np.nan
+    with pytest.raises(CFDDivergenceError, match="NaN"):
+        nan.step(1e-3)
     tight = GasModel(grid, gas=AIR, boundaries=[InletZone("in", "z-", velocity=2.0),
                                                 Outlet("top", "z+")],
                      pressure=PressureSettings(tolerance=1e-12, max_iterations=1))

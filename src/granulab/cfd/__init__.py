@@ -13,12 +13,13 @@ from .errors import CFDDivergenceError, CFDInputError, GridResolutionError, Pres
 from .grid import StaggeredGrid, fluid_fraction_from
 from .model import TIME_SCHEMES, GasModel, GasProperties
 from .pressure import PRECONDITIONERS, PressureSettings, PressureSolver
-from .solver import Diagnostics, GasSolver
+from .solver import Diagnostics, FluidState, GasSolver
 from .stencil import ADVECTION_SCHEMES
 from .turbulence import TURBULENCE_MODELS, make_turbulence_model
 
 __all__ = [
     "ADVECTION_SCHEMES", "CFDDivergenceError", "CFDInputError", "Diagnostics", "FACES",
+    "FluidState",
     "GasModel", "GasProperties", "GasSolver", "GridResolutionError", "InletZone", "Jet",
     "MovingWall", "Outlet", "PRECONDITIONERS", "PressureSettings", "PressureSolveError",
     "PressureSolver", "StaggeredGrid", "TIME_SCHEMES", "TURBULENCE_MODELS", "Wall",

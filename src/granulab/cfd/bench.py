@@ -4,7 +4,7 @@ A cubic fluidised-bed-like box: a two-zone distributor (disk + annulus) at the b
 a pressure outlet on top, a bed of gas fraction 0.5 with an Ergun interphase β in the
 lower third, a counter-current nozzle jet, Smagorinsky LES, TVD advection and both
 scalars.  Full time steps (predictor, pressure solve, correction, scalars, diagnostics)
-are timed after two warm-up steps that absorb compilation.
+are timed after two warm-up steps that absorb compilation; dt is the CFL-limited one.
 """
 from __future__ import annotations
 
@@ -61,12 +61,11 @@ def run_cfd_benchmark(cells: int = 64**3, steps: int = 10, device: str = "auto",
     solver.beta[...] = backend.asarray(beta)
     for _ in range(2):  # compile and settle
         solver.step()
-    dt = solver.stable_dt()
     backend.synchronize()
     iterations = 0
     t0 = time.perf_counter()
     for _ in range(steps):
-        diag = solver.step(dt)
+        diag = solver.step()  # CFL-limited dt, as in a run
         iterations += diag.pressure_iterations
     backend.synchronize()
     seconds = time.perf_counter() - t0
@@ -78,7 +77,7 @@ def run_cfd_benchmark(cells: int = 64**3, steps: int = 10, device: str = "auto",
         "device": info.pop("device"),
         "threads": info.pop("threads"),
         "steps": steps,
-        "dt": dt,
+        "dt": diag.dt,
         "seconds": seconds,
         "cell_updates_per_s": grid.n_cells * steps / seconds,
         "pressure_iterations": iterations / steps,

@@ -25,8 +25,8 @@ from __future__ import annotations
 
 from granulab.backend import kernel, physics
 
-from .stencil import (FLUID, INLET, OUTLET, axis_flag, axis_size, cell_flat, clamp,
-                      component, decode_cell, decode_face, face_value, shift)
+from .stencil import (FLUID, INLET, OUTLET, axis_flag, axis_size, cell_flat, component,
+                      decode_cell, decode_face, face_value, shift)
 
 
 @physics

@@ -26,7 +26,7 @@ from granulab.backend import Backend, kernel, physics
 
 from .errors import CFDInputError
 from .grid import StaggeredGrid
-from .stencil import FLUID, cell_flat, decode_cell, shift
+from .stencil import cell_flat, decode_cell, shift
 
 log = logging.getLogger(__name__)
 
@@ -208,6 +208,14 @@ def axpby_mask(t, y, a, x, b, mask, c):
 
 
 # --------------------------------------------------------------------------- solver
+def dot(xp, a, b) -> float:
+    """a·b as a Python float.  On NumPy through einsum: a multithreaded BLAS ddot can
+    stall for milliseconds when its threads compete with numba's (seen on 2-core CI)."""
+    if xp is np:
+        return float(np.einsum("i,i->", a, b))
+    return float(xp.dot(a, b))
+
+
 @dataclass
 class _Level:
     shape: tuple[int, int, int]
@@ -360,7 +368,7 @@ class PressureSolver:
 
     def _project(self, v) -> None:
         if self.singular and self.n_active:
-            mean = float(self.backend.xp.dot(v, self.mask)) / self.n_active
+            mean = dot(self.backend.xp, v, self.mask) / self.n_active
             axpby_mask(self.backend, v.size, v, 0.0, self.mask, 1.0, self.mask, -mean)
 
     # -- solve ------------------------------------------------------------------
@@ -372,29 +380,29 @@ class PressureSolver:
         s = self.settings
         x.fill(0.0)
         self._project(b)
-        norm_b = math.sqrt(float(xp.dot(b, b)))
+        norm_b = math.sqrt(dot(xp, b, b))
         if norm_b == 0.0:
             return 0, 0.0
         xp.copyto(self.r, b)
         self._precondition()
         self._project(self.z)
         xp.copyto(self.p, self.z)
-        rz = float(xp.dot(self.r, self.z))
+        rz = dot(xp, self.r, self.z)
         n = x.size
         res = 1.0
         for it in range(1, s.max_iterations + 1):
             self.apply_operator(self.p, self.q)
-            pq = float(xp.dot(self.p, self.q))
+            pq = dot(xp, self.p, self.q)
             if pq <= 0.0 or not math.isfinite(pq):
                 return it, float("nan") if not math.isfinite(pq) else res
             alpha = rz / pq
             cg_update(be, n, x, self.r, self.p, self.q, alpha)
-            res = math.sqrt(float(xp.dot(self.r, self.r))) / norm_b
+            res = math.sqrt(dot(xp, self.r, self.r)) / norm_b
             if res <= s.tolerance or not math.isfinite(res):
                 return it, res
             self._precondition()
             self._project(self.z)
-            rz_new = float(xp.dot(self.r, self.z))
+            rz_new = dot(xp, self.r, self.z)
             beta = rz_new / rz
             rz = rz_new
             axpby_mask(be, n, self.p, 1.0, self.z, beta, self.mask, 0.0)

@@ -48,11 +48,26 @@ class Diagnostics:
     max_cfl: float
 
 
-def _dot(xp, a, b) -> float:
-    """a·b as a Python float (einsum on NumPy: avoids multithreaded-BLAS stalls)."""
-    if xp is np:
-        return float(np.einsum("i,i->", a, b))
-    return float(xp.dot(a, b))
+@dataclass
+class FluidState:
+    """Gas state on the device.  Cell arrays are padded (N,), face arrays (3N,).
+
+    velocity : face velocity [m/s]; pressure [Pa]; eps_g : gas fraction [-];
+    temperature [K]; humidity : vapour mass fraction [-]; beta : interphase coefficient
+    [kg/m³/s]; momentum_source [N/m³] (3 cell blocks); heat_source [W/m³];
+    vapour_source [kg/m³/s]; nu_eff : ν + ν_t [m²/s].
+    """
+
+    velocity: object
+    pressure: object
+    eps_g: object
+    temperature: object
+    humidity: object
+    beta: object
+    momentum_source: object
+    heat_source: object
+    vapour_source: object
+    nu_eff: object
 
 
 class GasSolver:
@@ -117,7 +132,10 @@ class GasSolver:
         self.step_count = 0
         self._dt_prev = 0.0
         self._eps_pending = False
-        self._rate = self._boundary_rate()
+        self._inlet_rate = self._boundary_rate()
+        self._source_accel = float(np.linalg.norm(model.gravity)) + float(
+            np.max(np.abs(arr.jet_momentum), initial=0.0)) / self.rho
+        self._rate = self._inlet_rate
         self.last: Diagnostics | None = None
 
     # ------------------------------------------------------------ coupling access
@@ -191,7 +209,7 @@ class GasSolver:
         m = self.model
         h = np.asarray(self.grid.spacing)
         dt = m.dt_max
-        rate = max(self._rate, self._boundary_rate())
+        rate = max(self._rate, self._inlet_rate)
         if rate > 0.0:
             dt = min(dt, m.cfl / rate)
         nu_max = float(self.backend.xp.max(self.nu_eff))
@@ -199,8 +217,7 @@ class GasSolver:
         if kappa > 0.0:
             dt = min(dt, 0.9 / (4.0 * kappa * float(np.sum(1.0 / h**2))))
         # body forces and jet sources must not accelerate the gas past the CFL target
-        s_jet = float(np.max(np.abs(m.arrays.jet_momentum), initial=0.0)) / self.rho
-        g = float(np.linalg.norm(m.gravity)) + s_jet
+        g = self._source_accel
         if g > 0.0:
             dt = min(dt, math.sqrt(2.0 * m.cfl * float(h.min()) / g))
         return dt
@@ -239,6 +256,10 @@ class GasSolver:
                            self.open_fraction, self.mass_source, self.flags, self.dims,
                            self.h, dt, inv_rho, 0, self.rhs, ps.p, ps.q)
         iterations, residual = ps.solve(self.rhs, self.correction)
+        if not math.isfinite(residual):
+            raise CFDDivergenceError(
+                "NaN or Inf in the pressure equation (check ε_g > 0, β and the sources)",
+                step=self.step_count + 1, time=self.time + dt, max_cfl=self._rate * dt)
         if not (residual <= m.pressure.tolerance):
             raise PressureSolveError(iterations=iterations, residual=residual,
                                      tolerance=m.pressure.tolerance, step=self.step_count + 1)
@@ -292,6 +313,41 @@ class GasSolver:
                              inv_rho, float(kappa), self.nu, float(inv_pr), self.scalar_scheme)
             setattr(self, name, new)
             setattr(self, f"_{name}_new", old)
+
+    # ------------------------------------------------------------ state / restart
+    _STATE_ARRAYS = ("vel", "history", "pressure", "eps_old", "temperature", "humidity",
+                     "nu_eff", "beta_array", "source", "heat_source_array",
+                     "vapour_source_array")
+
+    @property
+    def state(self) -> FluidState:
+        """The device arrays of the gas state (padded layouts, see grid.py)."""
+        return FluidState(self.vel, self.pressure, self.eps_old, self.temperature,
+                          self.humidity, self.beta_array, self.source,
+                          self.heat_source_array, self.vapour_source_array, self.nu_eff)
+
+    def state_dict(self) -> dict:
+        """Host copy of everything a restart needs (arrays plus clock and AB2 memory)."""
+        be = self.backend
+        out = {name: np.array(be.to_host(getattr(self, name))) for name in self._STATE_ARRAYS}
+        out.update(time=self.time, step=self.step_count, dt_prev=self._dt_prev,
+                   rate=self._rate)
+        return out
+
+    def load_state_dict(self, state: dict) -> None:
+        """Restore :meth:`state_dict` output; the run then continues bit-identically."""
+        be = self.backend
+        for name in self._STATE_ARRAYS:
+            a = np.asarray(state[name])
+            if a.shape != getattr(self, name).shape:
+                raise CFDInputError(f"restart.{name}", a.shape,
+                                    f"shape {getattr(self, name).shape} of this grid")
+            getattr(self, name)[...] = be.asarray(a)
+        self.time = float(state["time"])
+        self.step_count = int(state["step"])
+        self._dt_prev = float(state["dt_prev"])
+        self._rate = float(state["rate"])
+        self._eps_pending = False
 
     # ------------------------------------------------------------ output
     def cell_velocity(self) -> np.ndarray:

@@ -31,10 +31,9 @@ def kick_drift_body(i, x, v, w, force, torque, mass, inertia, fixed, dt, x_ref, 
 @kernel
 def kick_body(i, v, w, force, torque, mass, inertia, fixed, dt):
     """Second half kick of v and omega with the new forces."""
-    if fixed[i] != 0:
-        return
-    h = 0.5 * dt / mass[i]
-    hr = 0.5 * dt / inertia[i]
-    for a in range(3):
-        v[i, a] += h * force[i, a]
-        w[i, a] += hr * torque[i, a]
+    if fixed[i] == 0:
+        h = 0.5 * dt / mass[i]
+        hr = 0.5 * dt / inertia[i]
+        for a in range(3):
+            v[i, a] += h * force[i, a]
+            w[i, a] += hr * torque[i, a]
