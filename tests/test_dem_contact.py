@@ -48,7 +48,7 @@ def _impact(kind, model, e, v0, steps_per_contact=200, stiffness=2e3):
         if kind == "wall":
             touching += int(st.touch_w[0, 0])
         else:
-            touching += int(st.contacts.touch.max()) if st.contacts.touch.size else 0
+            touching += int(bool((st.contacts.touch > 0).any())) if st.contacts.touch.size else 0
     if kind == "wall":
         e_got = st.v[0, 2] / v0
     else:

@@ -206,6 +206,17 @@ def bench_dem(particles: int = typer.Option(20000, "--particles", min=10),
     typer.echo(json.dumps(res))
 
 
+@bench_app.command("cfd")
+def bench_cfd(cells: int = typer.Option(64 ** 3, "--cells", min=64, help="total cells (about N^3; e.g. 262144 = 64^3)"),
+              steps: int = typer.Option(5, "--steps", min=1),
+              device: str = typer.Option("auto", "--device"),
+              threads: Optional[int] = typer.Option(None, "--threads")):
+    """Gas solver: full time steps (momentum, MG-preconditioned CG pressure, scalars)."""
+    from .cfd.bench import run_cfd_benchmark
+
+    typer.echo(json.dumps(run_cfd_benchmark(cells, steps, device, threads=threads)))
+
+
 def main() -> None:
     try:
         app()

@@ -1,11 +1,14 @@
-"""Force kernel: every particle gathers its own contact forces (no atomics, no races).
+"""Force kernels: each pair computed once, no atomics, no races.
 
-Each particle i loops over its neighbour-list slots and over the walls, computes every
-touching contact with :func:`contact_response` and writes only its own force, torque,
-history slots and tallies.  A particle pair is therefore evaluated from both sides; the
-formulas are written so that j's side is the exact floating-point negation of i's
-(Newton's third law holds to the bit, momentum is conserved to round-off) and the result
-does not depend on thread count or device: CPU and GPU agree to round-off.
+Pass 1 (:func:`dem_force_body`): particle i computes every touching pair it *owns*
+(partner j > i) with :func:`contact_response`, keeps the pair's springs in its own slot,
+adds the force to itself and writes the partner's share (force, and rolling torque for
+``epsd``) into the partner's mirror slot with a touch flag (1 = in contact, 2 = new
+contact); it also adds walls, meshes, gravity and external forces.  Pass 2
+(:func:`dem_gather_body`): particle i adds the shares its owners left in its slots.
+Every index writes only its own force, torque, slots and the mirror slots of the pairs
+it owns, so the result does not depend on thread count or device: CPU and GPU agree to
+round-off, and Newton's third law holds to the bit for the forces.
 """
 from __future__ import annotations
 
@@ -14,6 +17,8 @@ import math
 from ..backend import kernel, physics
 from ..geometry.wall_distance import closest_point_triangle, wall_contact
 from .contact.response import contact_response
+from .contact.rolling import constant_torque_rolling, rolling_part
+from .materials import P_MU_R
 from .mesh_walls import MESH_TYPE
 from .neighbors import cell_coords
 
@@ -37,8 +42,8 @@ def dem_force_body(i, x, v, w, radius, mass, inertia, mat, force, torque, f_ext,
                    nbr_start, nbr_j, hist, touch, coll, pp, models, dt, gravity,
                    wall_type, wall_params, wall_kin, wall_mat, hist_w, touch_w, wall_tally,
                    tri, tri_wall, m_lo, m_inv_cell, m_dims, m_cell_start, m_tri_index,
-                   slot_tri, hist_m, wall_near):
-    """Contact, wall, mesh, gravity and external forces on particle i.
+                   slot_tri, hist_m, wall_near, mirror):
+    """Pass 1: owned pairs, walls, meshes, gravity and external forces on particle i.
 
     Shapes: x, v, w, force, torque, f_ext (N, 3); radius, mass, inertia (N,); mat (N,)
     int32; nbr_start (N+1,) int64; nbr_j (M,) int32; hist (M, H); touch (M,) int8;
@@ -48,7 +53,8 @@ def dem_force_body(i, x, v, w, radius, mass, inertia, mat, force, torque, f_ext,
     wall_tally (N, n_w, 3); mesh: tri (T, 9) vertices, tri_wall (T,) int32 wall index,
     grid m_lo (3,), m_inv_cell, m_dims (3,) int64, m_cell_start, m_tri_index (CSR);
     slot_tri (N, S) int32 (-1 = free), hist_m (N, S, H) (see :mod:`.mesh_walls`);
-    wall_near (N,) int64: bit wi set = wall wi may touch (see :func:`wall_near_body`).
+    wall_near (N,) int64: bit wi set = wall wi may touch (see :func:`wall_near_body`);
+    mirror (M,) int32: slot of (j, i) in j's list.
     """
     normal_id = models[0]
     tang_id = models[1]
@@ -69,6 +75,9 @@ def dem_force_body(i, x, v, w, radius, mass, inertia, mat, force, torque, f_ext,
     tz = 0.0
     for k in range(nbr_start[i], nbr_start[i + 1]):
         j = nbr_j[k]
+        if j < i:  # owned by j: gathered in pass 2
+            continue
+        mk = mirror[k]
         dx = xi - x[j, 0]
         dy = yi - x[j, 1]
         dz = zi - x[j, 2]
@@ -80,6 +89,7 @@ def dem_force_body(i, x, v, w, radius, mass, inertia, mat, force, torque, f_ext,
                 touch[k] = 0
                 for h in range(hist.shape[1]):
                     hist[k, h] = 0.0
+            touch[mk] = 0
             continue
         d = math.sqrt(d2)
         nx = dx / d
@@ -101,8 +111,11 @@ def dem_force_body(i, x, v, w, radius, mass, inertia, mat, force, torque, f_ext,
         I_star = I_i * I_j / (I_i + I_j)
         if touch[k] == 0:
             touch[k] = 1
+            touch[mk] = 2
             coll[i, 0] += 1.0
             coll[i, 1] += max(-(vrx * nx + vry * ny + vrz * nz), 0.0)
+        else:
+            touch[mk] = 1
         r0 = 0.0
         r1 = 0.0
         r2 = 0.0
@@ -121,14 +134,25 @@ def dem_force_body(i, x, v, w, radius, mass, inertia, mat, force, torque, f_ext,
             hist[k, 3] = r0
             hist[k, 4] = r1
             hist[k, 5] = r2
-        fx += Fn * nx + ftx
-        fy += Fn * ny + fty
-        fz += Fn * nz + ftz
+        Fx = Fn * nx + ftx
+        Fy = Fn * ny + fty
+        Fz = Fn * nz + ftz
+        fx += Fx
+        fy += Fy
+        fz += Fz
         # torque of the tangential force at the contact point -R_i n
         qx, qy, qz = cross(-ri * nx, -ri * ny, -ri * nz, ftx, fty, ftz)
         tx += qx + mrx
         ty += qy + mry
         tz += qz + mrz
+        # the partner's share: force -F; rolling torque -M_r (epsd: kept, else recomputed)
+        hist[mk, 0] = -Fx
+        hist[mk, 1] = -Fy
+        hist[mk, 2] = -Fz
+        if epsd:
+            hist[mk, 3] = -mrx
+            hist[mk, 4] = -mry
+            hist[mk, 5] = -mrz
 
     near = wall_near[i]
     for wi in range(wall_type.shape[0]):
@@ -336,3 +360,80 @@ def wall_near_body(i, x, radius, reach, wall_type, wall_params, always, wall_nea
         if delta > -reach:
             m |= 1 << wi
     wall_near[i] = m
+
+
+@kernel
+def dem_gather_body(i, x, v, w, radius, inertia, mat, force, torque, nbr_start, nbr_j, hist,
+                    touch, coll, pp, models, dt):
+    """Pass 2: add to particle i the shares its owners (j < i) left in i's slots.
+
+    A slot's touch flag is 1 (in contact) or 2 (new contact: counted as a collision of
+    i) when the owner found contact this step.  The force on i is in hist[k, 0:3]; its
+    torque is that of the tangential part at the contact point -R_i n; the rolling
+    torque is in hist[k, 3:6] (epsd) or recomputed from the same normal force and
+    relative rotation (constant torque).
+    """
+    roll_id = models[2]
+    epsd = hist.shape[1] > 3
+    xi = x[i, 0]
+    yi = x[i, 1]
+    zi = x[i, 2]
+    ri = radius[i]
+    fx = force[i, 0]
+    fy = force[i, 1]
+    fz = force[i, 2]
+    tx = torque[i, 0]
+    ty = torque[i, 1]
+    tz = torque[i, 2]
+    for k in range(nbr_start[i], nbr_start[i + 1]):
+        j = nbr_j[k]
+        t = touch[k]
+        if j > i or t == 0:
+            continue
+        dx = xi - x[j, 0]
+        dy = yi - x[j, 1]
+        dz = zi - x[j, 2]
+        d = math.sqrt(dx * dx + dy * dy + dz * dz)
+        nx = dx / d
+        ny = dy / d
+        nz = dz / d
+        Fx = hist[k, 0]
+        Fy = hist[k, 1]
+        Fz = hist[k, 2]
+        fx += Fx
+        fy += Fy
+        fz += Fz
+        Fn = Fx * nx + Fy * ny + Fz * nz
+        qx, qy, qz = cross(-ri * nx, -ri * ny, -ri * nz, Fx - Fn * nx, Fy - Fn * ny, Fz - Fn * nz)
+        tx += qx
+        ty += qy
+        tz += qz
+        if epsd:
+            tx += hist[k, 3]
+            ty += hist[k, 4]
+            tz += hist[k, 5]
+        elif roll_id == 1:
+            wx, wy, wz = rolling_part(w[i, 0] - w[j, 0], w[i, 1] - w[j, 1], w[i, 2] - w[j, 2], nx, ny, nz)
+            rj = radius[j]
+            I_j = inertia[j]
+            I_star = inertia[i] * I_j / (inertia[i] + I_j)
+            wm = math.sqrt(wx * wx + wy * wy + wz * wz)
+            mrx, mry, mrz = constant_torque_rolling(wx, wy, wz, pp[mat[i], mat[j], P_MU_R],
+                                                    ri * rj / (ri + rj), Fn, wm * I_star / dt)
+            tx += mrx
+            ty += mry
+            tz += mrz
+        if t == 2:
+            ax = ri * w[i, 0] + radius[j] * w[j, 0]
+            ay = ri * w[i, 1] + radius[j] * w[j, 1]
+            az = ri * w[i, 2] + radius[j] * w[j, 2]
+            cx, cy, cz = cross(ax, ay, az, nx, ny, nz)
+            vn = ((v[i, 0] - v[j, 0]) - cx) * nx + ((v[i, 1] - v[j, 1]) - cy) * ny + ((v[i, 2] - v[j, 2]) - cz) * nz
+            coll[i, 0] += 1.0
+            coll[i, 1] += max(-vn, 0.0)
+    force[i, 0] = fx
+    force[i, 1] = fy
+    force[i, 2] = fz
+    torque[i, 0] = tx
+    torque[i, 1] = ty
+    torque[i, 2] = tz

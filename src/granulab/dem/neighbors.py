@@ -1,9 +1,11 @@
 """Cell lists with a Verlet skin and a persistent contact list (DESIGN.md §3 DEM).
 
 The neighbour list is CSR: particle i's candidates are ``nbr_j[nbr_start[i]:nbr_start[i+1]]``
-(every j with |x_i - x_j| < r_i + r_j + skin, both directions: the force kernel gathers).
-Each slot owns its contact history (tangential spring, rolling spring) and a touch flag;
-on a rebuild the new list looks up every pair in the old list and carries its history.
+(every j with |x_i - x_j| < r_i + r_j + skin, both directions).  Each pair is computed
+once, by its *owner*, the smaller index: the owner's slot keeps the pair's history
+(tangential spring, rolling spring) and contact flag; the partner's slot (``mirror``)
+receives the result of the step for the partner to gather (see :mod:`.forces`).  On a
+rebuild the new list looks up every pair in the old list and carries its history.
 Particles are periodically re-sorted by cell (memory locality, coalesced GPU access);
 the old list is then addressed through ``old_of_new``.
 
@@ -47,8 +49,9 @@ def neighbor_pass_body(i, x, radius, skin, lo, inv_cell, dims, cell_start, cell_
                        old_touch, old_of_new, counts):
     """Pass 1 (fill == 0): count i's neighbours.  Pass 2 (fill == 1): write them.
 
-    In pass 2 every new slot (i, j) copies history and touch flag from the old slot of
-    the same pair, found by a linear search of the old particle's short old list.
+    In pass 2 every new owner slot (i < j: the pair's springs live with the smaller
+    index) copies history and touch flag from the old owner's slot of the same pair,
+    found by a linear search of that particle's short old list.
     """
     xi = x[i, 0]
     yi = x[i, 1]
@@ -79,17 +82,40 @@ def neighbor_pass_body(i, x, radius, skin, lo, inv_cell, dims, cell_start, cell_
                             for h in range(hist.shape[1]):
                                 hist[k, h] = 0.0
                             touch[k] = 0
-                            oj = old_of_new[j]
-                            for q in range(old_start[oi], old_start[oi + 1]):
-                                if old_j[q] == oj:
-                                    for h in range(hist.shape[1]):
-                                        hist[k, h] = old_hist[q, h]
-                                    touch[k] = old_touch[q]
-                                    break
+                            if i < j:  # owner slot: carry the pair's springs
+                                oj = old_of_new[j]
+                                # the old owner is the smaller old index; its slot holds
+                                # the springs, antisymmetric if the roles swapped
+                                a = oi
+                                b = oj
+                                sign = 1.0
+                                if oj < oi:
+                                    a = oj
+                                    b = oi
+                                    sign = -1.0
+                                for q in range(old_start[a], old_start[a + 1]):
+                                    if old_j[q] == b:
+                                        for h in range(hist.shape[1]):
+                                            hist[k, h] = sign * old_hist[q, h]
+                                        touch[k] = old_touch[q]
+                                        break
                             k += 1
                         c += 1
     if fill == 0:
         counts[i] = c
+
+
+@kernel
+def mirror_body(i, nbr_start, nbr_j, mirror):
+    """mirror[k] = slot of (j, i) in j's list, for every slot k = (i, j) of i's list."""
+    for k in range(nbr_start[i], nbr_start[i + 1]):
+        j = nbr_j[k]
+        m = -1
+        for q in range(nbr_start[j], nbr_start[j + 1]):
+            if nbr_j[q] == i:
+                m = q
+                break
+        mirror[k] = m
 
 
 @kernel
@@ -124,6 +150,7 @@ class NeighborList:
         self.j = xp.zeros(0, dtype=np.int32)
         self.hist = xp.zeros((0, history_width))
         self.touch = xp.zeros(0, dtype=np.int8)
+        self.mirror = xp.zeros(0, dtype=np.int32)
         self.x_ref = xp.zeros((n, 3))
         self._disp2 = xp.zeros(n)
         self._counts = xp.zeros(n, dtype=np.int64)
@@ -197,6 +224,8 @@ class NeighborList:
         neighbor_pass_body(be, n, *args, 1, new_start, new_j, new_hist, new_touch,
                            self.start, self.j, self.hist, self.touch, old_of_new, self._counts)
         self.start, self.j, self.hist, self.touch = new_start, new_j, new_hist, new_touch
+        self.mirror = xp.zeros(m, dtype=np.int32)
+        mirror_body(be, n, self.start, self.j, self.mirror)
         self.x_ref[...] = x
         self.valid = True
         self.rebuilds += 1
@@ -226,6 +255,7 @@ class NeighborList:
         self.j = new_j[ok].astype(np.int32)
         self.hist = self.hist[ok]
         self.touch = self.touch[ok]
+        self.mirror = xp.zeros(int(self.j.shape[0]), dtype=np.int32)  # rebuilt before use
         start = xp.zeros(n + 1, dtype=np.int64)
         start[1:] = xp.cumsum(xp.bincount(new_owner, minlength=n))
         self.start = start
@@ -249,5 +279,6 @@ class NeighborList:
 
     def nbytes(self) -> int:
         return int(self.start.nbytes + self.j.nbytes + self.hist.nbytes + self.touch.nbytes
+                   + self.mirror.nbytes
                    + self.x_ref.nbytes + self._disp2.nbytes + self._counts.nbytes
                    + self._key.nbytes + self._identity.nbytes)

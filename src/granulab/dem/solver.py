@@ -10,7 +10,7 @@ import numpy as np
 from ..backend import Backend
 from ..errors import SimulationDiverged
 from .contact.registry import history_width
-from .forces import dem_force_body, wall_near_body
+from .forces import dem_force_body, dem_gather_body, wall_near_body
 from .integrator import kick_body, kick_drift_body
 from .materials import Material
 from .mesh_walls import MeshSet
@@ -137,7 +137,10 @@ class DEMSolver:
                        self.wall_mat, state.hist_w, state.touch_w, state.wall_tally,
                        self.tri, self.tri_wall, self.m_lo, self.m_inv_cell, self.m_dims,
                        self.m_cell_start, self.m_tri_index, state.slot_tri, state.hist_m,
-                       state.wall_near)
+                       state.wall_near, nl.mirror)
+        dem_gather_body(self.be, state.n, state.x, state.v, state.w, state.radius, state.inertia,
+                        state.material, state.force, state.torque, nl.start, nl.j, nl.hist,
+                        nl.touch, state.coll, self.pp, self.models, dt)
 
     def initialize(self, state: ParticleState, dt: float) -> None:
         """Forces at the initial positions (needed by the first half kick)."""

@@ -155,7 +155,7 @@ class ParticleState:
         nl = self.contacts
         d.update({"nl_start": be.to_host(nl.start), "nl_j": be.to_host(nl.j),
                   "nl_hist": be.to_host(nl.hist), "nl_touch": be.to_host(nl.touch),
-                  "nl_x_ref": be.to_host(nl.x_ref)})
+                  "nl_x_ref": be.to_host(nl.x_ref), "nl_mirror": be.to_host(nl.mirror)})
         return d
 
     def load_host(self, d: dict[str, np.ndarray], time: float, step: int,
@@ -170,6 +170,7 @@ class ParticleState:
         nl.hist = xp.asarray(d["nl_hist"])
         nl.touch = xp.asarray(d["nl_touch"])
         nl.x_ref = xp.asarray(d["nl_x_ref"])
+        nl.mirror = xp.asarray(d["nl_mirror"])
         nl.valid = contacts_valid
         self.n = int(self.x.shape[0])
         nl.reset_workspace(self.n)
