@@ -29,8 +29,11 @@ CASES_DIR = Path(__file__).resolve().parent / "cases"
 
 
 def _setup_logging(verbose: bool) -> None:
-    logging.basicConfig(level=logging.INFO if verbose else logging.WARNING, format="%(message)s",
-                        handlers=[RichHandler(console=console, show_path=False)])
+    level = logging.INFO if verbose else logging.WARNING
+    # the handler's own level: records propagating from 'granulab' (INFO, for log.txt)
+    # skip the root logger's level, so only the handler can keep them off the console
+    logging.basicConfig(level=level, format="%(message)s",
+                        handlers=[RichHandler(console=console, show_path=False, level=level)])
 
 
 def _fail(msg: str, code: int) -> None:
