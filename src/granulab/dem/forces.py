@@ -37,6 +37,20 @@ def cross(ax, ay, az, bx, by, bz):
     return ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx
 
 
+@physics
+def wall_relative_velocity(wall_kin, wi, px, py, pz, v, w, i, ri, nx, ny, nz):
+    """Velocity of particle i's contact point relative to wall wi's surface at p, and the
+    wall's angular velocity.  Wall surface: v_w + w_w x (p - axis point); particle
+    contact point: v_i - R_i w_i x n (n from the wall into the particle)."""
+    wwx = wall_kin[wi, 3]
+    wwy = wall_kin[wi, 4]
+    wwz = wall_kin[wi, 5]
+    ux, uy, uz = cross(wwx, wwy, wwz, px - wall_kin[wi, 6], py - wall_kin[wi, 7], pz - wall_kin[wi, 8])
+    cx, cy, cz = cross(w[i, 0], w[i, 1], w[i, 2], nx, ny, nz)
+    return (v[i, 0] - ri * cx - (wall_kin[wi, 0] + ux), v[i, 1] - ri * cy - (wall_kin[wi, 1] + uy),
+            v[i, 2] - ri * cz - (wall_kin[wi, 2] + uz), wwx, wwy, wwz)
+
+
 @kernel
 def dem_force_body(i, x, v, w, radius, mass, inertia, mat, force, torque, f_ext,
                    nbr_start, nbr_j, hist, touch, coll, pp, models, dt, gravity,
@@ -169,15 +183,8 @@ def dem_force_body(i, x, v, w, radius, mass, inertia, mat, force, torque, f_ext,
                     hist_w[i, wi, h] = 0.0
             wall_tally[i, wi, 2] = 0.0
             continue
-        # wall surface velocity at the contact point: v_w + w_w x (p - axis point)
-        wwx = wall_kin[wi, 3]
-        wwy = wall_kin[wi, 4]
-        wwz = wall_kin[wi, 5]
-        ux, uy, uz = cross(wwx, wwy, wwz, px - wall_kin[wi, 6], py - wall_kin[wi, 7], pz - wall_kin[wi, 8])
-        cx, cy, cz = cross(w[i, 0], w[i, 1], w[i, 2], nx, ny, nz)
-        vrx = v[i, 0] - ri * cx - (wall_kin[wi, 0] + ux)
-        vry = v[i, 1] - ri * cy - (wall_kin[wi, 1] + uy)
-        vrz = v[i, 2] - ri * cz - (wall_kin[wi, 2] + uz)
+        vrx, vry, vrz, wwx, wwy, wwz = wall_relative_velocity(wall_kin, wi, px, py, pz, v, w, i, ri,
+                                                              nx, ny, nz)
         if touch_w[i, wi] == 0:
             touch_w[i, wi] = 1
             wall_tally[i, wi, 0] += 1.0
@@ -285,14 +292,8 @@ def mesh_contacts(i, xi, yi, zi, ri, m_i, I_i, mi, v, w, pp, normal_id, tang_id,
                 if slot_tri[i, q] < 0:
                     k = q
                     break
-        wwx = wall_kin[wi, 3]
-        wwy = wall_kin[wi, 4]
-        wwz = wall_kin[wi, 5]
-        ux, uy, uz = cross(wwx, wwy, wwz, qx - wall_kin[wi, 6], qy - wall_kin[wi, 7], qz - wall_kin[wi, 8])
-        ox, oy, oz = cross(w[i, 0], w[i, 1], w[i, 2], nx, ny, nz)
-        vrx = v[i, 0] - ri * ox - (wall_kin[wi, 0] + ux)
-        vry = v[i, 1] - ri * oy - (wall_kin[wi, 1] + uy)
-        vrz = v[i, 2] - ri * oz - (wall_kin[wi, 2] + uz)
+        vrx, vry, vrz, wwx, wwy, wwz = wall_relative_velocity(wall_kin, wi, qx, qy, qz, v, w, i, ri,
+                                                              nx, ny, nz)
         s0 = 0.0
         s1 = 0.0
         s2_ = 0.0
