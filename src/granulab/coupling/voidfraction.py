@@ -1,0 +1,169 @@
+"""Void fraction and the particle -> gas source, with one kernel (DESIGN.md §3 coupling).
+
+Each particle's volume V_p is split into S weighted pieces, each assigned to one CFD
+cell; the gas fraction of a cell is 1 - (sum of the pieces in it) / (open cell volume),
+and the particle -> gas momentum source (001 eq (4)) is distributed with the *same*
+weights, so the solid volume and the momentum are conserved to round-off.
+
+Models (registry ``VOID_FRACTION_MODELS``; config keyword = name):
+
+* ``centre``: the whole V_p to the cell of the particle centre (S = 1);
+* ``divided``: the particle is split into 29 non-overlapping regions of equal volume,
+  each represented by one sample point (001 eq (3), the CFDEM "divided" approach of
+  Hoomans et al.): a central sphere and two shells of 14 regions each, the sample
+  points at the volume centroid radius of each shell along the 6 axis and 8 diagonal
+  directions (S = 29, weights V_p/29);
+* ``smoothed``: trilinear (cloud-in-cell) weights to the 8 nearest cell centres, a
+  smooth, conservative kernel of one cell width (S = 8).
+
+Cells are the uniform grid (origin ``lo`` (3,), spacing ``h`` (3,), ``dims`` (3,));
+points outside the grid are clamped into the boundary cells, so no volume is lost.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..backend import Backend, kernel, physics
+
+VOID_FRACTION_MODELS = {"centre": 1, "divided": 2, "smoothed": 3}
+SAMPLES = {1: 1, 2: 29, 3: 8}
+
+
+class VoidFractionModelError(ValueError):
+    pass
+
+
+def void_fraction_model_id(name: str) -> int:
+    if name not in VOID_FRACTION_MODELS:
+        raise VoidFractionModelError(
+            f"unknown void fraction model {name!r}; allowed: {', '.join(sorted(VOID_FRACTION_MODELS))}")
+    return VOID_FRACTION_MODELS[name]
+
+
+def divided_sample_offsets() -> np.ndarray:
+    """(29, 3) sample-point offsets for a unit sphere, one per equal-volume region.
+
+    Central sphere of volume 1/29 (radius (1/29)^(1/3)), then shells holding 14/29 of
+    the volume each; a shell's points sit at the radius that halves its volume.
+    """
+    r0 = (1.0 / 29.0) ** (1.0 / 3.0)
+    r1 = (15.0 / 29.0) ** (1.0 / 3.0)
+    rm1 = ((r0 ** 3 + r1 ** 3) / 2.0) ** (1.0 / 3.0)
+    rm2 = ((r1 ** 3 + 1.0) / 2.0) ** (1.0 / 3.0)
+    dirs = [(1, 0, 0), (-1, 0, 0), (0, 1, 0), (0, -1, 0), (0, 0, 1), (0, 0, -1)]
+    s = 1.0 / math.sqrt(3.0)
+    dirs += [(a * s, b * s, c * s) for a in (-1, 1) for b in (-1, 1) for c in (-1, 1)]
+    d = np.array(dirs, dtype=np.float64)
+    return np.concatenate([np.zeros((1, 3)), rm1 * d, rm2 * d])
+
+
+@physics
+def cell_of(px, py, pz, lo, h, dims):
+    """Flat index of the cell holding point p (clamped into the grid)."""
+    ix = min(max(int(math.floor((px - lo[0]) / h[0])), 0), dims[0] - 1)
+    iy = min(max(int(math.floor((py - lo[1]) / h[1])), 0), dims[1] - 1)
+    iz = min(max(int(math.floor((pz - lo[2]) / h[2])), 0), dims[2] - 1)
+    return ix + dims[0] * (iy + dims[1] * iz)
+
+
+@kernel
+def particle_cell_weights_body(i, x, radius, lo, h, dims, model, offsets, cell, weight):
+    """Cell index and volume weight [m^3] of each of particle i's S pieces.
+
+    x (N, 3), radius (N,) [m]; offsets (29, 3) unit-sphere sample points; outputs
+    cell (N, S) int64, weight (N, S) [m^3] (sum over S = V_p).
+    """
+    r = radius[i]
+    vp = 4.0 / 3.0 * math.pi * r * r * r
+    px = x[i, 0]
+    py = x[i, 1]
+    pz = x[i, 2]
+    if model == 1:
+        cell[i, 0] = cell_of(px, py, pz, lo, h, dims)
+        weight[i, 0] = vp
+    elif model == 2:
+        for s in range(29):
+            cell[i, s] = cell_of(px + r * offsets[s, 0], py + r * offsets[s, 1],
+                                 pz + r * offsets[s, 2], lo, h, dims)
+            weight[i, s] = vp / 29.0
+    else:
+        # trilinear weights to the 8 surrounding cell centres (clamped at the borders)
+        fx = (px - lo[0]) / h[0] - 0.5
+        fy = (py - lo[1]) / h[1] - 0.5
+        fz = (pz - lo[2]) / h[2] - 0.5
+        ix = int(math.floor(fx))
+        iy = int(math.floor(fy))
+        iz = int(math.floor(fz))
+        tx = fx - ix
+        ty = fy - iy
+        tz = fz - iz
+        s = 0
+        for c in range(2):
+            wz = tz if c == 1 else 1.0 - tz
+            kz = min(max(iz + c, 0), dims[2] - 1)
+            for b in range(2):
+                wy = ty if b == 1 else 1.0 - ty
+                ky = min(max(iy + b, 0), dims[1] - 1)
+                for a in range(2):
+                    wx = tx if a == 1 else 1.0 - tx
+                    kx = min(max(ix + a, 0), dims[0] - 1)
+                    cell[i, s] = kx + dims[0] * (ky + dims[1] * kz)
+                    weight[i, s] = vp * wx * wy * wz
+                    s += 1
+
+
+class VoidFraction:
+    """Per-particle piece weights on a grid, gas fraction and source distribution."""
+
+    def __init__(self, backend: Backend, model: str, lo, h, dims, eps_min: float = 0.2):
+        if not 0.0 < eps_min < 1.0:
+            raise VoidFractionModelError(f"eps_min must be in (0, 1), got {eps_min}")
+        xp = backend.xp
+        self.be = backend
+        self.model_id = void_fraction_model_id(model)
+        self.S = SAMPLES[self.model_id]
+        self.lo = xp.asarray(np.asarray(lo, dtype=np.float64))
+        self.h = xp.asarray(np.asarray(h, dtype=np.float64))
+        self.dims_h = np.asarray(dims, dtype=np.int64)
+        self.dims = xp.asarray(self.dims_h)
+        self.ncell = int(self.dims_h.prod())
+        self.cell_volume = float(np.prod(np.asarray(h, dtype=np.float64)))
+        self.offsets = xp.asarray(divided_sample_offsets())
+        self.eps_min = eps_min
+        self.cell = xp.zeros((0, self.S), dtype=np.int64)
+        self.weight = xp.zeros((0, self.S))
+
+    def update(self, x, radius) -> None:
+        """Recompute the pieces for particle positions x (N,3) and radii (N,)."""
+        xp, n = self.be.xp, int(radius.shape[0])
+        if self.cell.shape[0] != n:
+            self.cell = xp.zeros((n, self.S), dtype=np.int64)
+            self.weight = xp.zeros((n, self.S))
+        particle_cell_weights_body(self.be, n, x, radius, self.lo, self.h, self.dims, self.model_id,
+                                   self.offsets, self.cell, self.weight)
+
+    def solid_volume(self):
+        """(ncell,) particle volume per cell [m^3] (x-fastest flat order)."""
+        xp = self.be.xp
+        return xp.bincount(self.cell.ravel(), weights=self.weight.ravel(), minlength=self.ncell)
+
+    def gas_fraction(self, open_fraction=None):
+        """(ncell,) eps_g = 1 - V_solid / (open_fraction V_cell), clipped to [eps_min, 1]."""
+        xp = self.be.xp
+        open_v = self.cell_volume * (1.0 if open_fraction is None else open_fraction)
+        eps = 1.0 - self.solid_volume() / open_v
+        return xp.clip(eps, self.eps_min, 1.0)
+
+    def distribute(self, values):
+        """Spread per-particle vectors values (N, k) to cells with the same weights:
+        returns (ncell, k), whose sum over cells equals the sum over particles."""
+        xp = self.be.xp
+        share = self.weight / xp.sum(self.weight, axis=1, keepdims=True)  # (N, S), rows sum to 1
+        idx = self.cell.ravel()
+        out = xp.zeros((self.ncell, values.shape[1]))
+        for k in range(values.shape[1]):
+            out[:, k] = xp.bincount(idx, weights=(values[:, k:k + 1] * share).ravel(),
+                                    minlength=self.ncell)
+        return out

@@ -1,0 +1,118 @@
+"""Void fraction models: volume and momentum conserved, closed-form placements, and the
+divided model against the exact sphere-cell overlap (001 eq (3))."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from granulab.backend import get_backend
+from granulab.coupling.voidfraction import VoidFraction, divided_sample_offsets
+
+H = 1e-3
+
+
+def _vf(model, dims=(6, 5, 7)):
+    return VoidFraction(get_backend("cpu"), model, lo=[0, 0, 0], h=[H, H, H], dims=dims)
+
+
+def test_divided_sample_points_are_equal_volume_centroids():
+    off = divided_sample_offsets()
+    assert off.shape == (29, 3)
+    np.testing.assert_allclose(off.mean(axis=0), 0.0, atol=1e-15)  # symmetric: no bias
+    r = np.linalg.norm(off, axis=1)
+    # shell radii halve each shell's volume: r^3 = mean of the bounding radii cubed
+    assert r[1] ** 3 == pytest.approx((1 / 29 + 15 / 29) / 2, rel=1e-12)
+    assert r[-1] ** 3 == pytest.approx((15 / 29 + 1) / 2, rel=1e-12)
+
+
+@pytest.mark.parametrize("model", ["centre", "divided", "smoothed"])
+def test_solid_volume_and_momentum_are_conserved(model):
+    rng = np.random.default_rng(5)
+    n = 300
+    x = rng.uniform(0.5e-3, 4.5e-3, (n, 3))
+    r = rng.uniform(0.2e-3, 0.45e-3, n)
+    vf = _vf(model)
+    vf.update(x, r)
+    vp = 4 / 3 * np.pi * r ** 3
+    assert vf.solid_volume().sum() == pytest.approx(vp.sum(), rel=1e-13)
+    f = rng.normal(size=(n, 3))
+    src = vf.distribute(f)
+    np.testing.assert_allclose(src.sum(axis=0), f.sum(axis=0), rtol=0, atol=1e-12 * np.abs(f).sum())
+
+
+def test_centre_and_smoothed_placements():
+    vf = _vf("centre")
+    vf.update(np.array([[2.5e-3, 1.2e-3, 3.9e-3]]), np.array([0.3e-3]))
+    sv = vf.solid_volume().reshape(7, 5, 6)  # (z, y, x): x-fastest flat order
+    assert sv[3, 1, 2] == pytest.approx(4 / 3 * np.pi * 0.3e-3 ** 3, rel=1e-14)
+    vs = _vf("smoothed")
+    # on a cell centre: all in that cell; on the face between two centres: half and half
+    vs.update(np.array([[2.5e-3, 1.5e-3, 3.5e-3], [1.0e-3, 3.5e-3, 5.5e-3]]), np.array([0.3e-3, 0.3e-3]))
+    sv = vs.solid_volume().reshape(7, 5, 6)
+    v = 4 / 3 * np.pi * 0.3e-3 ** 3
+    assert sv[3, 1, 2] == pytest.approx(v, rel=1e-12)
+    assert sv[5, 3, 0] == pytest.approx(v / 2, rel=1e-12) and sv[5, 3, 1] == pytest.approx(v / 2, rel=1e-12)
+
+
+def test_divided_model_tracks_the_exact_overlap():
+    # A particle of radius 0.6 cell straddling the face z = 3 mm, its centre u r above it
+    # (u in (0, 1)): the exact volume fraction below is the spherical cap
+    # (2 - 3u + u^3)/4.  29 equal-volume points resolve it to a mean error of 0.04 and at
+    # most 0.15 (when a ring of 4 points crosses the face), against up to 0.5 for the
+    # centre model: asserted over 25 offsets.
+    r = 0.6 * H
+    errs = {"divided": [], "centre": []}
+    for u in np.linspace(0.02, 0.98, 25):
+        x = np.array([[2.5e-3, 2.5e-3, 3.0e-3 + u * r]])
+        exact = (2 - 3 * u + u ** 3) / 4
+        for model in errs:
+            vf = _vf(model)
+            vf.update(x, np.array([r]))
+            sv = vf.solid_volume().reshape(7, 5, 6)
+            errs[model].append(abs(sv[2, 2, 2] / sv.sum() - exact))
+    assert np.mean(errs["divided"]) < 0.05 and max(errs["divided"]) < 0.15
+    assert np.mean(errs["divided"]) < 0.25 * np.mean(errs["centre"])
+
+
+def test_gas_fraction_bounds_and_unknown_model():
+    vf = _vf("centre")
+    x = np.full((20, 3), 2.5e-3)
+    vf.update(x, np.full(20, 0.45e-3))  # 20 spheres in one cell: over-full
+    eps = vf.gas_fraction()
+    assert eps.min() == pytest.approx(0.2) and eps.max() == 1.0
+    with pytest.raises(ValueError, match="allowed: centre, divided, smoothed"):
+        _vf("hoomans")
+    assert math.isclose(vf.cell_volume, H ** 3)
+
+
+@pytest.mark.cudasim
+def test_weights_kernel_cpu_and_cuda_simulator_agree():
+    import json
+    import os
+    import subprocess
+    import sys
+
+    code = """
+import json, numpy as np
+from granulab.backend import get_backend
+from granulab.coupling.voidfraction import VoidFraction
+rng = np.random.default_rng(2)
+x = rng.uniform(0, 5e-3, (40, 3)); r = rng.uniform(0.2e-3, 0.4e-3, 40)
+out = {}
+for m in ("centre", "divided", "smoothed"):
+    vf = VoidFraction(get_backend("auto"), m, [0, 0, 0], [1e-3] * 3, (6, 5, 7))
+    vf.update(x, r)
+    out[m] = [np.asarray(vf.cell).tolist(), np.asarray(vf.weight).tolist()]
+print(json.dumps(out))
+"""
+    res = {}
+    for sim in ("0", "1"):
+        env = dict(os.environ, NUMBA_ENABLE_CUDASIM=sim)
+        p = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=300)
+        assert p.returncode == 0, p.stderr[-2000:]
+        res[sim] = json.loads(p.stdout.strip().splitlines()[-1])
+    for m in ("centre", "divided", "smoothed"):
+        assert res["0"][m][0] == res["1"][m][0]
+        np.testing.assert_allclose(res["0"][m][1], res["1"][m][1], rtol=1e-12, atol=0)
