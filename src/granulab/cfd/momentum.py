@@ -26,7 +26,7 @@ from __future__ import annotations
 from granulab.backend import kernel, physics
 
 from .stencil import (FLUID, INLET, OUTLET, axis_flag, axis_size, cell_flat, component,
-                      decode_cell, decode_face, face_value, shift)
+                      decode_cell, face_context, face_value, shift)
 
 
 @physics
@@ -64,21 +64,9 @@ def momentum_predictor(t, vel, vel_star, hist, G, pressure, eps_old, eps_new, op
 
     ``face_bc`` (face layout) holds the superficial inlet velocity on inlet faces and,
     on the ghost cells of walls, the wall velocity components (disjoint entries)."""
-    nx = dims[0]
-    ny = dims[1]
-    nz = dims[2]
-    px = dims[3]
-    py = dims[4]
-    pz = dims[5]
-    N = (nx + 2) * (ny + 2) * (nz + 2)
-    c, i, j, k = decode_face(t, nx, ny, nz)
-    n_c = axis_size(c, nx, ny, nz)
-    per_c = axis_flag(c, px, py, pz)
-    ic = component(i, j, k, c)
+    nx, ny, nz, px, py, pz, N, c, i, j, k, n_c, per_c, ic, P, f = face_context(t, dims)
     if per_c != 0 and ic == 0:
         return
-    P = cell_flat(i, j, k, ny, nz)
-    f = c * N + P
     ie, je, ke = shift(i, j, k, c, 1, nx, ny, nz, px, py, pz)
     E = cell_flat(ie, je, ke, ny, nz)
     h_c = h[c]
@@ -260,21 +248,9 @@ def face_mass_fraction(inner_is_boundary, nb_is_fluid, phi_p, phi_n, eps_p, eps_
 def velocity_correction(t, vel, vel_star, G, phi, pressure, eps_new, open_frac, flags,
                         dims, h, dt, rho):
     """u = u* - Δt G Δφ / (φ_f ε_f A) on faces with G > 0; p += ρ φ in the cells."""
-    nx = dims[0]
-    ny = dims[1]
-    nz = dims[2]
-    px = dims[3]
-    py = dims[4]
-    pz = dims[5]
-    N = (nx + 2) * (ny + 2) * (nz + 2)
-    c, i, j, k = decode_face(t, nx, ny, nz)
-    n_c = axis_size(c, nx, ny, nz)
-    per_c = axis_flag(c, px, py, pz)
-    ic = component(i, j, k, c)
+    nx, ny, nz, px, py, pz, N, c, i, j, k, n_c, per_c, ic, P, f = face_context(t, dims)
     if per_c != 0 and ic == 0:
         return
-    P = cell_flat(i, j, k, ny, nz)
-    f = c * N + P
     g = G[f]
     if g > 0.0:
         ie, je, ke = shift(i, j, k, c, 1, nx, ny, nz, px, py, pz)

@@ -181,3 +181,27 @@ def face_value(q_far, q_up, q_down, scheme):
     if dq == 0.0:
         return q_up
     return q_up + 0.5 * van_leer((q_up - q_far) / dq) * dq
+
+
+@physics
+def face_context(t, dims):
+    """Everything a face kernel needs about face t: grid sizes, periodic flags, the
+    padded cell count N, the face (c, i, j, k), the axis length n_c, periodic flag of
+    axis c, the face's component index ic along c, its cell P and flat face index f.
+
+    ``dims`` = (nx, ny, nz, px, py, pz).  A periodic axis's face ic == 0 duplicates
+    the last one and is skipped by the kernels.
+    """
+    nx = dims[0]
+    ny = dims[1]
+    nz = dims[2]
+    px = dims[3]
+    py = dims[4]
+    pz = dims[5]
+    N = (nx + 2) * (ny + 2) * (nz + 2)
+    c, i, j, k = decode_face(t, nx, ny, nz)
+    n_c = axis_size(c, nx, ny, nz)
+    per_c = axis_flag(c, px, py, pz)
+    ic = component(i, j, k, c)
+    P = cell_flat(i, j, k, ny, nz)
+    return nx, ny, nz, px, py, pz, N, c, i, j, k, n_c, per_c, ic, P, c * N + P
