@@ -169,3 +169,12 @@ def test_scale_link_cli_reproduces_table_3_3():
     assert "35275.8" in r.stdout and "0.004" in r.stdout and "365.888" in r.stdout
     r = run_cli("scale", "link", "--d-p", "-0.001", "--rho-p", "1460", "--k", "4", "--bed-mass", "2")
     assert r.returncode == 2 and "d_p" in r.stderr
+
+
+def test_default_results_directory_is_never_overwritten(tmp_path):
+    case = write_case(tmp_path)
+    for _ in range(2):
+        r = run_cli("run", case, "--until", "0.0002", cwd=tmp_path)
+        assert r.returncode == 0, r.stderr
+    assert (tmp_path / "results" / "tiny" / "case.toml").exists()
+    assert (tmp_path / "results" / "tiny-1" / "case.toml").exists()

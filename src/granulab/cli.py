@@ -99,9 +99,16 @@ def run(case: Optional[str] = typer.Argument(None, help="case TOML file or shipp
 
             c = load_case(path)
             target = out or Path("results") / c.case.name
+            if out is None and not overwrite:
+                # default location: never overwrite an earlier run, take the next free name
+                k = 1
+                base = target
+                while target.exists() and any(target.iterdir()):
+                    target = base.with_name(f"{base.name}-{k}")
+                    k += 1
             if target.exists() and any(target.iterdir()) and not overwrite:
                 _fail(f"results directory {target} exists and is not empty; use --overwrite, "
-                      f"--out DIR, or --resume {target}", EXIT_BAD_INPUT)
+                      f"another --out DIR, or --resume {target}", EXIT_BAD_INPUT)
             if target.exists() and overwrite:
                 shutil.rmtree(target)
             sim = Simulation(c, out_dir=target, device=device)
