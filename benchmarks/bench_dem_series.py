@@ -10,12 +10,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import tempfile
-
-import numpy as np
-
-from granulab.bench import liggghts
-from granulab.bench.dem import BedSpec, make_bed, run_dem_benchmark
+from granulab.bench.dem import BedSpec, run_dem_benchmark, run_liggghts_bed
 
 
 def main() -> None:
@@ -33,17 +28,9 @@ def main() -> None:
         g = run_dem_benchmark(a.particles, a.steps, a.device, spec=spec)
         best_g = max(best_g, g["particle_steps_per_s"])
         print(json.dumps({"run": rep, "code": "granulab", **g}), flush=True)
-        _, _, _, (pos, lo, hi) = make_bed(a.particles, spec, "cpu")
-        grid = liggghts.choose_processor_grid(procs, lo, hi, pos,
-                                              ghost_width=spec.diameter * (1 + spec.skin_factor))
-        with tempfile.TemporaryDirectory() as wd:
-            liggghts.write_liggghts_input(wd, pos, np.full(len(pos), spec.diameter / 2), spec.density,
-                                          spec.youngs_modulus, spec.poisson_ratio, spec.restitution,
-                                          spec.friction, spec.rolling_friction, lo, hi, spec.dt,
-                                          a.steps, spec.skin_factor * spec.diameter, (0, 0, -9.81), grid)
-            r = liggghts.run_liggghts(wd, procs, timeout_s=3600)
+        r = run_liggghts_bed(a.particles, a.steps, spec, procs)
         best_l = max(best_l, r.get("liggghts_particle_steps_per_s") or 0.0)
-        print(json.dumps({"run": rep, "code": "liggghts", "grid": list(grid), **r}), flush=True)
+        print(json.dumps({"run": rep, "code": "liggghts", **r}), flush=True)
     print(json.dumps({"summary": True, "particles": a.particles, "steps": a.steps, "cores": procs,
                       "granulab_best_particle_steps_per_s": best_g,
                       "liggghts_best_particle_steps_per_s": best_l,

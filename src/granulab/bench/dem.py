@@ -86,7 +86,7 @@ def run_dem_benchmark(particles: int, steps: int, device: str = "auto", threads:
                       warmup: int = 20) -> dict:
     """Time ``steps`` steps of the settling bed; returns the JSON-ready dict."""
     spec = spec or BedSpec()
-    model, state, solver, (pos, lo, hi) = make_bed(particles, spec, device, threads)
+    model, state, solver, _ = make_bed(particles, spec, device, threads)
     be = solver.be
     t0 = time.perf_counter()
     for _ in range(warmup):  # compiles the kernels (cached afterwards)
@@ -115,19 +115,24 @@ def run_dem_benchmark(particles: int, steps: int, device: str = "auto", threads:
         "warmup_seconds": t_compile,
     }
     if vs_liggghts:
-        res.update(_run_liggghts(particles, steps + warmup, spec, pos, lo, hi, be.threads))
+        res.update(run_liggghts_bed(particles, steps, spec, be.threads))
         if res.get("liggghts_particle_steps_per_s"):
             res["ratio"] = res["particle_steps_per_s"] / res["liggghts_particle_steps_per_s"]
     return res
 
 
-def _run_liggghts(n, steps, spec, pos, lo, hi, procs) -> dict:
+def run_liggghts_bed(n: int, steps: int, spec: BedSpec, procs: int, seed: int = 1) -> dict:
+    """Run the identical bed (same seed -> same positions as :func:`make_bed`) in
+    LIGGGHTS on ``procs`` MPI ranks with a balanced processor grid; returns its dict
+    (``liggghts_particle_steps_per_s``, ... or ``error``)."""
     from . import liggghts
 
     if liggghts.liggghts_available() is None:
-        return {"liggghts_error": "LIGGGHTS not installed (apt-get install liggghts)"}
+        return {"error": "LIGGGHTS not installed (apt-get install liggghts)"}
+    pos, lo, hi = bed_positions(n, spec, np.random.default_rng(seed))
+    grid = liggghts.choose_processor_grid(procs, lo, hi, pos,
+                                          ghost_width=spec.diameter * (1 + spec.skin_factor))
     with tempfile.TemporaryDirectory(prefix="granulab-liggghts-") as wd:
-        grid = liggghts.choose_processor_grid(procs, lo, hi, pos)
         liggghts.write_liggghts_input(
             wd, pos, np.full(n, 0.5 * spec.diameter), spec.density, spec.youngs_modulus,
             spec.poisson_ratio, spec.restitution, spec.friction, spec.rolling_friction,

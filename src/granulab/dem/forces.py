@@ -38,6 +38,15 @@ def cross(ax, ay, az, bx, by, bz):
 
 
 @physics
+def add_contact(fx, fy, fz, tx, ty, tz, Fn, nx, ny, nz, ftx, fty, ftz, mrx, mry, mrz, ri):
+    """Accumulate one contact on particle i: force Fn n + F_t, torque of F_t at the
+    contact point -R_i n plus the rolling torque."""
+    qx, qy, qz = cross(-ri * nx, -ri * ny, -ri * nz, ftx, fty, ftz)
+    return (fx + Fn * nx + ftx, fy + Fn * ny + fty, fz + Fn * nz + ftz,
+            tx + qx + mrx, ty + qy + mry, tz + qz + mrz)
+
+
+@physics
 def wall_relative_velocity(wall_kin, wi, px, py, pz, v, w, i, ri, nx, ny, nz):
     """Velocity of particle i's contact point relative to wall wi's surface at p, and the
     wall's angular velocity.  Wall surface: v_w + w_w x (p - axis point); particle
@@ -148,21 +157,12 @@ def dem_force_body(i, x, v, w, radius, mass, inertia, mat, force, torque, f_ext,
             hist[k, 3] = r0
             hist[k, 4] = r1
             hist[k, 5] = r2
-        Fx = Fn * nx + ftx
-        Fy = Fn * ny + fty
-        Fz = Fn * nz + ftz
-        fx += Fx
-        fy += Fy
-        fz += Fz
-        # torque of the tangential force at the contact point -R_i n
-        qx, qy, qz = cross(-ri * nx, -ri * ny, -ri * nz, ftx, fty, ftz)
-        tx += qx + mrx
-        ty += qy + mry
-        tz += qz + mrz
+        fx, fy, fz, tx, ty, tz = add_contact(fx, fy, fz, tx, ty, tz, Fn, nx, ny, nz,
+                                             ftx, fty, ftz, mrx, mry, mrz, ri)
         # the partner's share: force -F; rolling torque -M_r (epsd: kept, else recomputed)
-        hist[mk, 0] = -Fx
-        hist[mk, 1] = -Fy
-        hist[mk, 2] = -Fz
+        hist[mk, 0] = -(Fn * nx + ftx)
+        hist[mk, 1] = -(Fn * ny + fty)
+        hist[mk, 2] = -(Fn * nz + ftz)
         if epsd:
             hist[mk, 3] = -mrx
             hist[mk, 4] = -mry
@@ -208,13 +208,8 @@ def dem_force_body(i, x, v, w, radius, mass, inertia, mat, force, torque, f_ext,
             hist_w[i, wi, 4] = r1
             hist_w[i, wi, 5] = r2
         wall_tally[i, wi, 2] = Fn
-        fx += Fn * nx + ftx
-        fy += Fn * ny + fty
-        fz += Fn * nz + ftz
-        qx, qy, qz = cross(-ri * nx, -ri * ny, -ri * nz, ftx, fty, ftz)
-        tx += qx + mrx
-        ty += qy + mry
-        tz += qz + mrz
+        fx, fy, fz, tx, ty, tz = add_contact(fx, fy, fz, tx, ty, tz, Fn, nx, ny, nz,
+                                             ftx, fty, ftz, mrx, mry, mrz, ri)
 
     if tri.shape[0] > 0:
         fx, fy, fz, tx, ty, tz = mesh_contacts(
@@ -329,13 +324,8 @@ def mesh_contacts(i, xi, yi, zi, ri, m_i, I_i, mi, v, w, pp, normal_id, tang_id,
                 hist_m[i, k, 4] = r1
                 hist_m[i, k, 5] = r2
         wall_tally[i, wi, 2] += Fn
-        fx += Fn * nx + ftx
-        fy += Fn * ny + fty
-        fz += Fn * nz + ftz
-        px, py, pz = cross(-ri * nx, -ri * ny, -ri * nz, ftx, fty, ftz)
-        tx += px + mrx
-        ty += py + mry
-        tz += pz + mrz
+        fx, fy, fz, tx, ty, tz = add_contact(fx, fy, fz, tx, ty, tz, Fn, nx, ny, nz,
+                                             ftx, fty, ftz, mrx, mry, mrz, ri)
     for q in range(n_slots):
         if slot_tri[i, q] >= 0 and ((seen >> q) & 1) == 0:
             slot_tri[i, q] = -1

@@ -63,13 +63,17 @@ class DEMSolver:
         self._upload_walls()
         self.forces_ready = False
 
-    def _upload_walls(self) -> None:
+    def _upload_walls(self, meshes: bool = True) -> None:
+        """Copy the wall arrays (and, if ``meshes``, the triangles and their grid) to the
+        device."""
         xp = self.be.xp
         w = self.model.walls
         self.wall_type = xp.asarray(w.type)
         self.wall_params = xp.asarray(w.params)
         self.wall_kin = xp.asarray(w.kin)
         self.wall_mat = xp.asarray(w.material)
+        if not meshes:
+            return
         m = self.model.meshes or MeshSet([], 1.0, 1.0)
         self.tri = xp.asarray(m.tri)
         self.tri_wall = xp.asarray(m.tri_wall)
@@ -157,11 +161,10 @@ class DEMSolver:
         nl = state.contacts
         kick_drift_body(be, state.n, state.x, state.v, state.w, state.force, state.torque,
                         state.mass, state.inertia, state.fixed, dt, nl.x_ref, nl._disp2)
-        moved = self.model.walls.advance(dt)
-        if self.model.meshes is not None:
-            moved = self.model.meshes.advance(dt, self.model.walls.kin) or moved
-        if moved:
-            self._upload_walls()
+        walls_moved = self.model.walls.advance(dt)
+        mesh_moved = self.model.meshes is not None and self.model.meshes.advance(dt, self.model.walls.kin)
+        if walls_moved or mesh_moved:
+            self._upload_walls(meshes=mesh_moved)
         if nl.needs_rebuild(state.x, disp2_ready=True):
             self.rebuild_neighbors(state)
         self.compute_forces(state, dt)

@@ -78,8 +78,7 @@ class ParticleState:
         for name in self.particle_array_names():
             a = getattr(self, name)
             setattr(self, name, a[order])
-        nl = self.contacts
-        nl.x_ref = nl.x_ref[order]
+        # contacts.x_ref is reset to x by the rebuild that follows every re-sort
 
     def resize(self, keep, new: dict[str, np.ndarray] | None = None) -> None:
         """Keep the particles ``keep`` (device or host int array of indices, in order) and
