@@ -126,6 +126,10 @@ def get_backend(device: str = "auto", threads: int | None = None) -> Backend:
 
         n = threads or numba.config.NUMBA_NUM_THREADS
         numba.set_num_threads(int(n))
+        # hand out prange iterations in chunks: particle work is very uneven (a dense
+        # bottom bed next to a dilute freeboard); a static split leaves threads idle.
+        # Results are unchanged: every index is computed independently.
+        numba.set_parallel_chunksize(int(os.environ.get("GRANULAB_PRANGE_CHUNK", "128")))
         be = Backend("cpu", np, int(n))
     elif device == "cudasim":
         be = Backend("cudasim", np, 1)
