@@ -34,3 +34,7 @@ for n in 200000 1000000; do
   timeout 300 python3 -m granulab.cli bench dem --particles $n --steps 200 --device cuda | tee -a "$OUT/gpu_check.jsonl"
 done
 timeout 200 python3 -m granulab.cli bench dem --particles 200000 --steps 50 --device cpu | tee -a "$OUT/gpu_check.jsonl"
+# coupled CFD-DEM (bubbling bed, 5000 particles) on GPU and CPU
+for dev in cuda cpu; do
+  timeout 200 python3 -m granulab.cli bench coupled fluidisation/bubbling_pseudo2d --steps 1000 --device $dev | tee -a "$OUT/gpu_check.jsonl"
+done

@@ -45,15 +45,15 @@ def test_solid_volume_and_momentum_are_conserved(model):
 def test_centre_and_smoothed_placements():
     vf = _vf("centre")
     vf.update(np.array([[2.5e-3, 1.2e-3, 3.9e-3]]), np.array([0.3e-3]))
-    sv = vf.solid_volume().reshape(7, 5, 6)  # (z, y, x): x-fastest flat order
-    assert sv[3, 1, 2] == pytest.approx(4 / 3 * np.pi * 0.3e-3 ** 3, rel=1e-14)
+    sv = vf.solid_volume().reshape(6, 5, 7)  # (x, y, z): C order
+    assert sv[2, 1, 3] == pytest.approx(4 / 3 * np.pi * 0.3e-3 ** 3, rel=1e-14)
     vs = _vf("smoothed")
     # on a cell centre: all in that cell; on the face between two centres: half and half
     vs.update(np.array([[2.5e-3, 1.5e-3, 3.5e-3], [1.0e-3, 3.5e-3, 5.5e-3]]), np.array([0.3e-3, 0.3e-3]))
-    sv = vs.solid_volume().reshape(7, 5, 6)
+    sv = vs.solid_volume().reshape(6, 5, 7)
     v = 4 / 3 * np.pi * 0.3e-3 ** 3
-    assert sv[3, 1, 2] == pytest.approx(v, rel=1e-12)
-    assert sv[5, 3, 0] == pytest.approx(v / 2, rel=1e-12) and sv[5, 3, 1] == pytest.approx(v / 2, rel=1e-12)
+    assert sv[2, 1, 3] == pytest.approx(v, rel=1e-12)
+    assert sv[0, 3, 5] == pytest.approx(v / 2, rel=1e-12) and sv[1, 3, 5] == pytest.approx(v / 2, rel=1e-12)
 
 
 def test_divided_model_tracks_the_exact_overlap():
@@ -70,7 +70,7 @@ def test_divided_model_tracks_the_exact_overlap():
         for model in errs:
             vf = _vf(model)
             vf.update(x, np.array([r]))
-            sv = vf.solid_volume().reshape(7, 5, 6)
+            sv = vf.solid_volume().reshape(6, 5, 7)
             errs[model].append(abs(sv[2, 2, 2] / sv.sum() - exact))
     assert np.mean(errs["divided"]) < 0.05 and max(errs["divided"]) < 0.15
     assert np.mean(errs["divided"]) < 0.25 * np.mean(errs["centre"])

@@ -9,7 +9,7 @@ __version__ = "0.1.0"
 from .backend import get_backend  # noqa: E402
 from .config import Case, load_case  # noqa: E402
 
-__all__ = ["__version__", "Case", "get_backend", "load_case"]
+__all__ = ["__version__", "Case", "Results", "get_backend", "load_case"]
 
 
 def __getattr__(name):  # lazy: importing granulab stays cheap
@@ -17,4 +17,8 @@ def __getattr__(name):  # lazy: importing granulab stays cheap
         from .simulation import Simulation
 
         return Simulation
+    if name == "Results":
+        from .results import Results
+
+        return Results
     raise AttributeError(name)

@@ -139,6 +139,30 @@ def run(case: Optional[str] = typer.Argument(None, help="case TOML file or shipp
                   f"({summary.particle_steps_per_s:.3g} particle-steps/s); results in {summary.out_dir}")
 
 
+@app.command()
+def report(directory: Path = typer.Argument(..., metavar="DIR", help="results directory of a run"),
+           verbose: bool = typer.Option(False, "--verbose", "-v")):
+    """Rebuild DIR/report.html (self-contained: figures embedded, no server needed)."""
+    _setup_logging(verbose)
+    import time
+
+    from .report import write_report
+    from .results import NotAResultsDirectoryError
+
+    t0 = time.perf_counter()
+    try:
+        path = write_report(directory)
+    except NotAResultsDirectoryError as err:
+        _fail(str(err), EXIT_BAD_INPUT)
+    except CaseError as err:
+        _fail(f"{directory}: the stored case is not valid: {err}", EXIT_BAD_INPUT)
+    except OSError as err:  # e.g. a truncated or foreign results.h5
+        _fail(f"{directory}: cannot read the results: {err}", EXIT_BAD_INPUT)
+    except (KeyError, IndexError) as err:  # a run stopped before its first output
+        _fail(f"{directory}: the results are incomplete: {err}", EXIT_BAD_INPUT)
+    console.print(f"report written: {path} ({time.perf_counter() - t0:.1f} s)")
+
+
 scale_app = typer.Typer(help="Similarity scaling of a fluidised bed (prints original, scaled, invariants).")
 app.add_typer(scale_app, name="scale")
 
@@ -225,6 +249,21 @@ def bench_cfd(cells: int = typer.Option(64 ** 3, "--cells", min=64, help="total 
     from .cfd.bench import run_cfd_benchmark
 
     typer.echo(json.dumps(run_cfd_benchmark(cells, steps, device, threads=threads)))
+
+
+@bench_app.command("coupled")
+def bench_coupled(case: str = typer.Argument("fluidisation/bubbling_pseudo2d", help="coupled case file or shipped name"),
+                  steps: int = typer.Option(2000, "--steps", min=1),
+                  device: str = typer.Option("auto", "--device"),
+                  threads: Optional[int] = typer.Option(None, "--threads")):
+    """CFD-DEM throughput of a coupled case (particle-steps/s incl. the gas, cell-updates/s)."""
+    from .bench.coupled import run_coupled_benchmark
+
+    try:
+        res = run_coupled_benchmark(_resolve_case(case), steps, device, threads=threads)
+    except (CaseError, ValueError) as err:
+        _fail(str(err), EXIT_BAD_INPUT)
+    typer.echo(json.dumps(res))
 
 
 def main() -> None:

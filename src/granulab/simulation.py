@@ -26,8 +26,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
 
+import numpy as np
 
 from .backend import get_backend
+from .cfd.build import build_gas_model
 from .config import Case, dump_case, load_case
 from .dem.build import build_dem
 from .dem.flow import ParticleFlow
@@ -67,6 +69,20 @@ class Simulation:
         self.model, self.state, self.rng = build_dem(case, self.backend)
         self.solver = DEMSolver(self.model, self.backend)
         self.flow = ParticleFlow(case, self.rng, self.dt)
+        self.gas = None
+        self.coupler = None
+        gas_model = build_gas_model(case)
+        if gas_model is not None:
+            from .cfd import GasSolver
+            from .coupling.coupler import CFDDEMCoupler, CouplingSettings
+
+            self.gas = GasSolver(gas_model, self.backend)
+            c = case.coupling
+            self.coupler = CFDDEMCoupler(
+                self.gas, self.solver, self.state,
+                CouplingSettings(c.drag, c.void_fraction, c.substeps, c.eps_min,
+                                 c.pressure_force, c.mean_diameter), self.dt)
+        self._fluid = None
         if self.state.n:
             self.flow.next_pid = self.state.n
         self.n_output = max(1, round(case.run.output_interval / self.dt))
@@ -105,6 +121,10 @@ class Simulation:
         if self.case.output.vtk:
             self._pvd = PvdSeries(d / "particles.pvd", mode="a" if self.resuming else "w",
                                   restart_time=t0 if self.resuming else None)
+        if self.gas is not None and self.case.output.vtk and self.case.gas.write_fields:
+            from .cfd.output import FluidWriter
+
+            self._fluid = FluidWriter(d, self._store, restart_time=t0 if self.resuming else None)
         if self.resuming:
             self._truncate_csv(d / "stats.csv", t0)
 
@@ -150,7 +170,44 @@ class Simulation:
             for k, name in enumerate(self.model.walls.names):
                 row[f"wall_force[{name}]"] = float(xp.sum(st.wall_tally[:, k, 2]))
                 row[f"wall_impacts[{name}]"] = float(xp.sum(st.wall_tally[:, k, 0]))
+        if self.gas is not None:
+            row.update(self.gas_stats())
         return row
+
+    def gas_stats(self) -> dict[str, float]:
+        """Gas columns of a stats row: pressure drop across the domain along gravity,
+        from the lowest to the highest boundary face (cell-layer means extrapolated
+        linearly half a cell), with and without the gas's own hydrostatic part [Pa]; the
+        mean gas fraction, the last gas step's CFL, pressure iterations and number of
+        DEM steps per gas step."""
+        g, xp = self.gas, self.backend.xp
+        grid = g.grid
+        grav = np.asarray(g.model.gravity, dtype=float)
+        axis = int(np.argmax(np.abs(grav))) if np.any(grav) else 2
+        p = grid.interior(g.pressure)
+        n = grid.shape[axis]
+
+        def layer(k):
+            sl = [slice(None)] * 3
+            sl[axis] = k
+            return float(xp.mean(p[tuple(sl)]))
+
+        p_lo, p_hi = layer(0), layer(n - 1)
+        height = (n - 1) * grid.spacing[axis]
+        if n >= 2:  # the cell centres sit half a cell inside the boundary faces
+            p_lo += 0.5 * (p_lo - layer(1))
+            p_hi += 0.5 * (p_hi - layer(n - 2))
+            height = n * grid.spacing[axis]
+        dp = p_lo - p_hi
+        # the gas column's own weight between the two faces (p is higher downstream of g)
+        sign = 1.0 if grav[axis] <= 0 else -1.0
+        hydro = sign * g.rho * float(np.linalg.norm(grav)) * height
+        d = g.last
+        return {"gas_pressure_drop": dp, "bed_pressure_drop": dp - hydro,
+                "gas_fraction_mean": float(xp.mean(g.eps_g)),
+                "gas_cfl": d.max_cfl if d else 0.0,
+                "gas_pressure_iterations": float(d.pressure_iterations) if d else 0.0,
+                "dem_steps_per_gas_step": float(self.coupler.last_substeps)}
 
     def _write_output(self) -> None:
         st = self.state
@@ -177,6 +234,8 @@ class Simulation:
                                      "radius": host["radius"], "id": host["pid"],
                                      "material": host["material"]}, time=st.time)
             self._pvd.add(st.time, f)
+        if self._fluid is not None:
+            self._fluid.write(self.gas, st.time, int(round(st.time / self.case.run.output_interval)))
 
     # ------------------------------------------------------------------ checkpoints
     def checkpoint(self) -> Path:
@@ -187,6 +246,10 @@ class Simulation:
         meta = {"rebuilds": st.contacts.rebuilds, "contacts_valid": st.contacts.valid,
                 "rng": self.rng.bit_generator.state, "dt": self.dt,
                 "flow": self.flow.state_dict()}
+        if self.coupler is not None:
+            gas_arrays, gas_meta = self.coupler.state_dict()
+            arrays.update(gas_arrays)
+            meta["coupling"] = gas_meta
         return save_checkpoint(self.out_dir, st.step_count, st.time, arrays, meta,
                                keep=self.case.run.checkpoints_kept)
 
@@ -199,6 +262,8 @@ class Simulation:
         self.solver._upload_walls()
         self.rng.bit_generator.state = ck.meta["rng"]
         self.flow.load_state_dict(ck.meta["flow"])
+        if self.coupler is not None:
+            self.coupler.load_state_dict(ck.arrays, ck.meta["coupling"])
         self.solver.forces_ready = True  # forces of the last step are in the state
 
     # ------------------------------------------------------------------ run
@@ -225,9 +290,14 @@ class Simulation:
         try:
             if not self.resuming:
                 self.solver.initialize(st, dt)
+                if self.coupler is not None:
+                    self.coupler.start()
                 self._write_output()
                 self.checkpoint()
+            coupler = self.coupler
             while st.step_count < n_end:
+                if coupler is not None and coupler.due(st.step_count):
+                    coupler.exchange(st.step_count)
                 self.solver.step(st, dt)
                 k = st.step_count
                 st.time = k * dt  # no drift of the clock over millions of steps
@@ -256,10 +326,28 @@ class Simulation:
                     self.checkpoint()
                 except Exception:  # pragma: no cover - best effort at the end
                     log.exception("final checkpoint failed")
+            el = _time.perf_counter() - t_wall0
+            log.info("run %s: t = %.6g s, %d steps, wall %.1f s, %.3g particle-steps/s",
+                     "interrupted" if interrupted else "stopped", st.time, st.step_count, el,
+                     st.n * (st.step_count - steps0) / max(el, 1e-9))
             self._close_outputs()
+        if self.case.output.report and st.step_count > steps0:
+            self.write_report()
         el = _time.perf_counter() - t_wall0
         return RunSummary(self.out_dir, st.time, st.step_count, el,
                           st.n * (st.step_count - steps0) / max(el, 1e-9), interrupted)
+
+
+    def write_report(self) -> Path | None:
+        """(Re)write ``report.html``; a failure is logged, never fatal to the run."""
+        try:
+            from .report import write_report
+
+            return write_report(self.out_dir)
+        except Exception:  # noqa: BLE001 - the results themselves are safe on disk
+            log.exception("report.html could not be written (rebuild with `granulab report %s`)",
+                          self.out_dir)
+            return None
 
 
 def latest_checkpoint_time(out_dir: str | Path) -> float | None:

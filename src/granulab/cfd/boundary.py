@@ -48,6 +48,10 @@ class InletZone:
     velocity : superficial gas velocity into the domain [m/s] (>= 0), or
     mass_flow : gas mass flow through the zone [kg/s] (>= 0); give exactly one
     temperature [K], humidity : water-vapour mass fraction [-] of the entering gas
+    schedule : ((t_start [s], value), ...) in increasing t_start: from t_start on the
+        zone delivers ``value`` (a velocity or a mass flow, as configured) instead;
+        before the first entry, the configured value.  Flows scale with the value, so
+        the zone is built at the largest value (a conservative CFL estimate).
     """
 
     name: str
@@ -57,6 +61,20 @@ class InletZone:
     mass_flow: float | None = None
     temperature: float = 293.15
     humidity: float = 0.0
+    schedule: Sequence[tuple[float, float]] = ()
+
+    def value_at(self, time: float) -> float:
+        """The zone's velocity or mass flow at ``time`` [s] (piecewise constant)."""
+        v = self.velocity if self.velocity is not None else self.mass_flow
+        for t_start, value in self.schedule:
+            if time + 1e-12 >= t_start:
+                v = value
+        return float(v)
+
+    @property
+    def peak_value(self) -> float:
+        v = self.velocity if self.velocity is not None else self.mass_flow
+        return float(max([v] + [val for _, val in self.schedule]))
 
     def validate(self) -> None:
         key = f"boundaries.{self.name}"
@@ -68,6 +86,14 @@ class InletZone:
             _nonnegative(self.velocity, key + ".velocity", "m/s")
         if self.mass_flow is not None:
             _nonnegative(self.mass_flow, key + ".mass_flow", "kg/s")
+        last = -np.inf
+        for k, entry in enumerate(self.schedule):
+            t_start, value = (float(a) for a in entry)
+            if not (np.isfinite(t_start) and t_start >= 0.0 and t_start > last):
+                raise CFDInputError(f"{key}.schedule.{k}", entry,
+                                    "[t_start >= 0 s, value] with t_start increasing")
+            _nonnegative(value, f"{key}.schedule.{k}", "m/s or kg/s")
+            last = t_start
         _check_temperature(self.temperature, key + ".temperature")
         _check_humidity(self.humidity, key + ".humidity")
 
@@ -334,7 +360,8 @@ def _apply_face(grid, arrays: BoundaryArrays, axis, side, specs, density):
                                 f"{z.face}", "the inlet lies outside the domain or in a solid")
         _check_zone_resolved(grid, z, axis, ta, tb, eff)
         area = float(np.sum(cov * open_area))
-        U = z.velocity if z.velocity is not None else z.mass_flow / (density * area)
+        # a scheduled zone is built at its peak value; the solver scales it in time
+        U = z.peak_value if z.velocity is not None else z.peak_value / (density * area)
         share = U * cov * phi_f  # volume flow per full face area [m/s]
         zone_q.append((z.name, share))
         q += share

@@ -17,6 +17,7 @@ import numpy as np
 
 from granulab.backend import Backend, get_backend
 
+from .boundary import InletZone
 from .errors import CFDDivergenceError, CFDInputError, PressureSolveError
 from .model import GasModel
 from .momentum import continuity_balance, momentum_predictor, velocity_correction
@@ -94,6 +95,13 @@ class GasSolver:
         overlap = (arr.inlet_flux != 0.0) & (arr.wall_velocity != 0.0)
         assert not np.any(overlap), "inlet and wall velocities overlap"
         self.face_bc = be.asarray(arr.inlet_flux + arr.wall_velocity)
+        # inlet zones with a schedule: their faces, and their flux at the peak value
+        self._scheduled = []
+        for b in model.boundaries:
+            if isinstance(b, InletZone) and b.schedule:
+                faces = np.asarray(arr.zones[b.name][0], dtype=np.int64)
+                self._scheduled.append((b, be.asarray(faces), be.asarray(arr.inlet_flux[faces])))
+        self._inlet_factor: dict[str, float] = {}
         self.mass_source = be.asarray(arr.mass_source)
         self.jet_momentum = be.asarray(arr.jet_momentum)
         jets = arr.mass_source > 0.0
@@ -190,14 +198,32 @@ class GasSolver:
         self.grid.interior(self.eps_new)[...] = eps_g
         self._eps_pending = True
 
+    def apply_inlet_schedules(self, time: float) -> None:
+        """Scale each scheduled inlet zone to its value at ``time`` [s]."""
+        for zone, faces, peak_flux in self._scheduled:
+            peak = zone.peak_value
+            factor = zone.value_at(time) / peak if peak > 0.0 else 0.0
+            if self._inlet_factor.get(zone.name) != factor:
+                self.face_bc[faces] = peak_flux * factor
+                self._inlet_factor[zone.name] = factor
+
     # ------------------------------------------------------------ time step
     def _boundary_rate(self) -> float:
         """CFL rate [1/s] the inlets impose (used before any velocity exists)."""
         arr = self.model.arrays
         h = min(self.grid.spacing)
-        u_in = float(np.max(np.abs(arr.inlet_flux), initial=0.0))
-        phi = arr.open_fraction[arr.open_fraction > 0]
-        u_in /= max(float(phi.min()) if phi.size else 1.0, 1e-3)
+        # the gas enters an inlet face through the open part of its inner cell: u = q / phi
+        g = self.grid
+        N = g.n_padded
+        faces = np.flatnonzero(arr.inlet_flux)
+        u_in = 0.0
+        if faces.size:
+            c = faces // N
+            cell = faces % N
+            stride = np.array([g.padded_shape[1] * g.padded_shape[2], g.padded_shape[2], 1])[c]
+            inner = np.where(arr.flags[cell] == FLUID, cell, cell + stride)
+            phi = np.maximum(arr.open_fraction[inner], 1e-3)
+            u_in = float(np.max(np.abs(arr.inlet_flux[faces]) / phi))
         # a jet cell settles where its momentum source S balances the momentum flux
         # ρ u² A leaving it: u ≈ sqrt(S h / ρ)
         s_jet = float(np.max(np.abs(arr.jet_momentum), initial=0.0))
@@ -233,6 +259,7 @@ class GasSolver:
         xp = be.xp
         grid = self.grid
         m = self.model
+        self.apply_inlet_schedules(self.time)
         if not self._eps_pending:
             xp.copyto(self.eps_new, self.eps_old)
         self.turbulence.update(be, grid, self.nu_eff, self.vel, self.flags, self.dims,
@@ -348,6 +375,7 @@ class GasSolver:
         self._dt_prev = float(state["dt_prev"])
         self._rate = float(state["rate"])
         self._eps_pending = False
+        self._inlet_factor = {}
 
     # ------------------------------------------------------------ output
     def cell_velocity(self) -> np.ndarray:

@@ -5,7 +5,7 @@ import typing
 
 from pydantic import BaseModel
 
-from . import schema
+from . import apparatus_schema, gas_schema, schema
 
 
 def _type_name(ann) -> str:
@@ -56,6 +56,14 @@ SECTIONS = [
     ("walls: motion = { ... }", schema.Motion), ("[[particles]]", schema.ParticleBlock),
     ("size = { ... }", schema.SizeSpec), ("region = { ... }", schema.RegionSpec),
     ("[[pour]]", schema.PourSpec), ("[[outlets]]", schema.OutletSpec), ("[output]", schema.OutputSettings),
+    ("[gas]", gas_schema.GasSection), ("[gas.numerics]", gas_schema.GasNumerics),
+    ("[[gas.boundaries]] type = \"inlet\"", gas_schema.InletSpec),
+    ("[[gas.boundaries]] type = \"outlet\"", gas_schema.GasOutletSpec),
+    ("[[gas.boundaries]] type = \"wall\"", gas_schema.GasWallSpec),
+    ("[[gas.boundaries]] type = \"moving_wall\"", gas_schema.MovingWallSpec),
+    ("gas.boundaries: region = { ... }", gas_schema.FaceRegion), ("[[gas.jets]]", gas_schema.JetSpec),
+    ("[coupling]", gas_schema.CouplingSection),
+    ("[apparatus]", apparatus_schema.ApparatusSection),
 ]
 
 

@@ -7,14 +7,11 @@ from __future__ import annotations
 
 from typing import Annotated, Literal, Union
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import Field, field_validator, model_validator
 
-Vec3 = Annotated[list[float], Field(min_length=3, max_length=3)]
-Positive = Annotated[float, Field(gt=0)]
-
-
-class Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", validate_assignment=True)
+from .apparatus_schema import ApparatusSection
+from .base import Positive, Strict, Vec3
+from .gas_schema import CouplingSection, GasSection
 
 
 class CaseInfo(Strict):
@@ -173,7 +170,8 @@ class SizeSpec(Strict):
 
 
 class RegionSpec(Strict):
-    type: Literal["box", "cylinder", "frustum", "sphere"] = "box"
+    type: Literal["box", "cylinder", "frustum", "sphere", "named"] = "box"
+    name: str | None = Field(None, min_length=1, description="named: a region of the [apparatus] (e.g. \"bed\")")
     lo: Vec3 | None = None
     hi: Vec3 | None = None
     center: Vec3 | None = None
@@ -184,6 +182,12 @@ class RegionSpec(Strict):
     z_min: float | None = None
     z_max: float | None = None
 
+    @model_validator(mode="after")
+    def _named(self):
+        if (self.type == "named") != (self.name is not None):
+            raise ValueError("give name exactly when type = \"named\" (a region of the [apparatus])")
+        return self
+
 
 class ParticleBlock(Strict):
     name: str = "particles"
@@ -193,6 +197,7 @@ class ParticleBlock(Strict):
     region: RegionSpec
     method: Literal["random", "lattice"] = Field("random", description="random non-overlapping or lattice fill")
     velocity: Vec3 = Field([0.0, 0.0, 0.0], description="initial velocity [m/s]")
+    fixed: bool = Field(False, description="the particles never move (a fixed packed bed)")
 
 
 class PourSpec(Strict):
@@ -244,6 +249,11 @@ class Case(Strict):
     pour: list[PourSpec] = Field(default_factory=list)
     outlets: list[OutletSpec] = Field(default_factory=list)
     output: OutputSettings = Field(default_factory=OutputSettings)
+    gas: GasSection | None = Field(
+        None, description="gas phase on a Cartesian grid over [domain] (omit for a DEM-only run)")
+    coupling: CouplingSection = Field(
+        default_factory=CouplingSection, description="gas-particle coupling (used when [gas] is given)")
+    apparatus: ApparatusSection | None = Field(None, description="a parametrised granulator whose walls, gas boundaries and regions join the case's")
 
     # set by the loader: where relative paths are resolved and errors are reported
     source: str | None = Field(None, exclude=True, description="file the case was read from")

@@ -16,8 +16,10 @@ Models (registry ``VOID_FRACTION_MODELS``; config keyword = name):
 * ``smoothed``: trilinear (cloud-in-cell) weights to the 8 nearest cell centres, a
   smooth, conservative kernel of one cell width (S = 8).
 
-Cells are the uniform grid (origin ``lo`` (3,), spacing ``h`` (3,), ``dims`` (3,));
-points outside the grid are clamped into the boundary cells, so no volume is lost.
+Cells are the uniform grid (origin ``lo`` (3,), spacing ``h`` (3,), ``dims`` (3,)),
+numbered in C order (z fastest), so a per-cell array reshaped to ``(nx, ny, nz)`` is the
+gas solver's interior view; points outside the grid are clamped into the boundary
+cells, so no volume is lost.
 """
 from __future__ import annotations
 
@@ -65,7 +67,7 @@ def cell_of(px, py, pz, lo, h, dims):
     ix = min(max(int(math.floor((px - lo[0]) / h[0])), 0), dims[0] - 1)
     iy = min(max(int(math.floor((py - lo[1]) / h[1])), 0), dims[1] - 1)
     iz = min(max(int(math.floor((pz - lo[2]) / h[2])), 0), dims[2] - 1)
-    return ix + dims[0] * (iy + dims[1] * iz)
+    return (ix * dims[1] + iy) * dims[2] + iz
 
 
 @kernel
@@ -109,7 +111,7 @@ def particle_cell_weights_body(i, x, radius, lo, h, dims, model, offsets, cell, 
                 for a in range(2):
                     wx = tx if a == 1 else 1.0 - tx
                     kx = min(max(ix + a, 0), dims[0] - 1)
-                    cell[i, s] = kx + dims[0] * (ky + dims[1] * kz)
+                    cell[i, s] = (kx * dims[1] + ky) * dims[2] + kz
                     weight[i, s] = vp * wx * wy * wz
                     s += 1
 
@@ -145,7 +147,7 @@ class VoidFraction:
                                    self.offsets, self.cell, self.weight)
 
     def solid_volume(self):
-        """(ncell,) particle volume per cell [m^3] (x-fastest flat order)."""
+        """(ncell,) particle volume per cell [m^3] (C order, z fastest)."""
         xp = self.be.xp
         return xp.bincount(self.cell.ravel(), weights=self.weight.ravel(), minlength=self.ncell)
 

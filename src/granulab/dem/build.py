@@ -1,4 +1,8 @@
-"""Build the DEM model and initial state from a validated :class:`~granulab.config.Case`."""
+"""Build the DEM model and initial state from a validated :class:`~granulab.config.Case`.
+
+The walls are the case's ``[[walls]]`` followed by those of its ``[apparatus]``; a region
+``{ type = "named", name = ... }`` is a named region of the apparatus.
+"""
 from __future__ import annotations
 
 import logging
@@ -30,8 +34,11 @@ def _unit(v) -> np.ndarray:
     return a / np.linalg.norm(a)
 
 
-def build_region(spec: RegionSpec, key: str, file: str | None):
-    """Region object (contains/bounds/volume) from its spec."""
+def build_region(spec: RegionSpec, key: str, file: str | None, case: Case | None = None):
+    """Region object (contains/bounds/volume) from its spec; a ``named`` region is looked
+    up in the apparatus of ``case``."""
+    if spec.type == "named":
+        return _named_region(spec.name, key, file, case)
     try:
         if spec.type == "box":
             return reg.BoxRegion(spec.lo, spec.hi)
@@ -44,6 +51,31 @@ def build_region(spec: RegionSpec, key: str, file: str | None):
         return reg.SphereRegion(spec.center, spec.radius)
     except (TypeError, ValueError) as err:
         raise CaseError(f"invalid {spec.type} region: {err}", key=key, file=file) from None
+
+
+def _named_region(name: str, key: str, file: str | None, case: Case | None):
+    from ..apparatus import resolve_apparatus
+
+    app = resolve_apparatus(case) if case is not None else None
+    if app is None:
+        why = ("the case has no [apparatus]" if case is not None else
+               "named regions need the case (build_region(..., case=case))")
+        raise CaseError(f"region name = {name!r}: {why}", key=f"{key}.name", file=file)
+    if name not in app.regions:
+        raise CaseError(f"unknown region {name!r} of apparatus {app.name!r}; defined: "
+                        f"{', '.join(sorted(app.regions))}", key=f"{key}.name", file=file)
+    return app.regions[name]
+
+
+def _wall_specs(case: Case) -> list[tuple[str, object]]:
+    """(error key, WallSpec) of the case's walls and then its apparatus walls."""
+    from ..apparatus import resolve_apparatus
+
+    specs = [(f"walls.{k}", w) for k, w in enumerate(case.walls)]
+    app = resolve_apparatus(case)
+    if app is not None:
+        specs += [(f"apparatus (wall {w.name!r})", w) for w in app.walls]
+    return specs
 
 
 def _distribution(size: SizeSpec):
@@ -146,20 +178,20 @@ def build_dem(case: Case, backend: Backend) -> tuple[DEMModel, ParticleState, np
     models = (model_id("normal", d.normal), model_id("tangential", d.tangential),
               model_id("rolling", d.rolling))
     walls, meshes = [], []
-    for k, w in enumerate(case.walls):
+    for wkey, w in _wall_specs(case):
         if w.type == "mesh":
-            mesh, wall = build_mesh_wall(w, names.index(w.material), case_dir, f"walls.{k}", file)
+            mesh, wall = build_mesh_wall(w, names.index(w.material), case_dir, wkey, file)
             meshes.append((mesh, wall))
             walls.append(wall)
         else:
-            walls.append(build_wall(w, names.index(w.material), case_dir, f"walls.{k}", file))
+            walls.append(build_wall(w, names.index(w.material), case_dir, wkey, file))
     wallset = WallSet(walls)
 
     rng = np.random.default_rng(case.run.seed)
-    pos_all, rad_all, mat_all, vel_all = [], [], [], []
+    pos_all, rad_all, mat_all, vel_all, fix_all = [], [], [], [], []
     for k, blk in enumerate(case.particles):
         key = f"particles.{k}"
-        region = build_region(blk.region, f"{key}.region", file)
+        region = build_region(blk.region, f"{key}.region", file, case)
         try:
             dist = _distribution(blk.size)
             diam = dist.sample(blk.count, rng)
@@ -184,6 +216,7 @@ def build_dem(case: Case, backend: Backend) -> tuple[DEMModel, ParticleState, np
         rad_all.append(0.5 * diam)
         mat_all.append(np.full(len(pos), names.index(blk.material), dtype=np.int32))
         vel_all.append(np.tile(np.asarray(blk.velocity, dtype=np.float64), (len(pos), 1)))
+        fix_all.append(np.full(len(pos), 1 if blk.fixed else 0, dtype=np.int8))
 
     n = int(sum(len(p) for p in pos_all))
     radii = np.concatenate(rad_all) if n else np.zeros(0)
@@ -208,6 +241,7 @@ def build_dem(case: Case, backend: Backend) -> tuple[DEMModel, ParticleState, np
     if n:
         dens = np.array([mats[m].density for m in mat_ids])
         state.set_particles(np.concatenate(pos_all), radii, dens, mat_ids, np.concatenate(vel_all))
+        state.fixed[...] = backend.xp.asarray(np.concatenate(fix_all))
         xh = np.concatenate(pos_all)
         if np.any(xh < model.domain_lo) or np.any(xh > model.domain_hi):
             raise CaseError("initial particles lie outside the domain box", key="domain", file=file)

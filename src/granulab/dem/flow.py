@@ -28,7 +28,7 @@ class ParticleFlow:
         self.density = {k: m.density for k, m in enumerate(case.materials)}
         self.pours = []
         for k, p in enumerate(case.pour):
-            region = build_region(p.region, f"pour.{k}.region", case.source)
+            region = build_region(p.region, f"pour.{k}.region", case.source, case)
             ins = PourInserter(region, _distribution(p.size), rate=p.rate, mass_rate=p.mass_rate,
                                density=case.materials[names.index(p.material)].density,
                                velocity=p.velocity, start=p.start,
@@ -37,7 +37,7 @@ class ParticleFlow:
             self.pours.append((p.name, ins, names.index(p.material), every))
         self.outlets = []
         for k, o in enumerate(case.outlets):
-            region = build_region(o.region, f"outlets.{k}.region", case.source)
+            region = build_region(o.region, f"outlets.{k}.region", case.source, case)
             self.outlets.append((o.name, OutletRemoval(region), max(1, round(o.interval / dt))))
         self.last_t = {}
         self.next_pid = 0

@@ -5,21 +5,41 @@
 
 and the same for omega with torque / I (spheres: I = 2/5 m r^2).  Particles with
 ``fixed[i] != 0`` do not move.
+
+With a gas (``coupled`` = 1) the drag ``beta_p (u_g - v)`` is taken implicitly in each
+half kick (:func:`drag_half_kick`): a particle whose relaxation time m/beta_p is far
+shorter than dt (fine powder in a dense bed) relaxes to the gas velocity instead of
+overshooting, so the DEM time step is set by the contacts alone.
 """
 from __future__ import annotations
 
-from ..backend import kernel
+from ..backend import kernel, physics
+
+
+@physics
+def drag_half_kick(v_a, f_a, beta, u_a, h):
+    """One velocity component after a half kick with implicit drag [m/s]:
+    (1 + h beta) v' = v + h (F + beta u_g), h = dt / (2 m) [s/kg], F the other forces [N],
+    beta [kg/s], u_g the gas velocity [m/s].  beta = 0 gives v + h F exactly."""
+    return (v_a + h * (f_a + beta * u_a)) / (1.0 + h * beta)
 
 
 @kernel
-def kick_drift_body(i, x, v, w, force, torque, mass, inertia, fixed, dt, x_ref, disp2):
+def kick_drift_body(i, x, v, w, force, torque, mass, inertia, fixed, dt, x_ref, disp2,
+                    coupled, drag_beta, u_gas):
     """First half kick of v and omega, drift of x by a full step, and the squared
     displacement since the last neighbour rebuild (``disp2``, for the skin check)."""
     if fixed[i] == 0:
         h = 0.5 * dt / mass[i]
         hr = 0.5 * dt / inertia[i]
+        if coupled != 0:
+            b = drag_beta[i]
+            for a in range(3):
+                v[i, a] = drag_half_kick(v[i, a], force[i, a], b, u_gas[i, a], h)
+        else:
+            for a in range(3):
+                v[i, a] += h * force[i, a]
         for a in range(3):
-            v[i, a] += h * force[i, a]
             w[i, a] += hr * torque[i, a]
             x[i, a] += dt * v[i, a]
     dx = x[i, 0] - x_ref[i, 0]
@@ -29,11 +49,17 @@ def kick_drift_body(i, x, v, w, force, torque, mass, inertia, fixed, dt, x_ref, 
 
 
 @kernel
-def kick_body(i, v, w, force, torque, mass, inertia, fixed, dt):
+def kick_body(i, v, w, force, torque, mass, inertia, fixed, dt, coupled, drag_beta, u_gas):
     """Second half kick of v and omega with the new forces."""
     if fixed[i] == 0:
         h = 0.5 * dt / mass[i]
         hr = 0.5 * dt / inertia[i]
+        if coupled != 0:
+            b = drag_beta[i]
+            for a in range(3):
+                v[i, a] = drag_half_kick(v[i, a], force[i, a], b, u_gas[i, a], h)
+        else:
+            for a in range(3):
+                v[i, a] += h * force[i, a]
         for a in range(3):
-            v[i, a] += h * force[i, a]
             w[i, a] += hr * torque[i, a]

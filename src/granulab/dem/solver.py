@@ -62,6 +62,8 @@ class DEMSolver:
         self.gravity = xp.asarray(np.asarray(model.gravity, dtype=np.float64))
         self._upload_walls()
         self.forces_ready = False
+        #: 1 when a gas acts on the particles (implicit drag in the kicks; coupling sets it)
+        self.coupled = 0
 
     def _upload_walls(self, meshes: bool = True) -> None:
         """Copy the wall arrays (and, if ``meshes``, the triangles and their grid) to the
@@ -160,7 +162,8 @@ class DEMSolver:
         be = self.be
         nl = state.contacts
         kick_drift_body(be, state.n, state.x, state.v, state.w, state.force, state.torque,
-                        state.mass, state.inertia, state.fixed, dt, nl.x_ref, nl._disp2)
+                        state.mass, state.inertia, state.fixed, dt, nl.x_ref, nl._disp2,
+                        self.coupled, state.drag_beta, state.u_gas)
         walls_moved = self.model.walls.advance(dt)
         mesh_moved = self.model.meshes is not None and self.model.meshes.advance(dt, self.model.walls.kin)
         if walls_moved or mesh_moved:
@@ -169,6 +172,6 @@ class DEMSolver:
             self.rebuild_neighbors(state)
         self.compute_forces(state, dt)
         kick_body(be, state.n, state.v, state.w, state.force, state.torque, state.mass,
-                  state.inertia, state.fixed, dt)
+                  state.inertia, state.fixed, dt, self.coupled, state.drag_beta, state.u_gas)
         state.time += dt
         state.step_count += 1

@@ -5,7 +5,10 @@ Per-particle arrays (N = number of particles, n_w = number of walls, H = history
 =============== ============ =======================================================
 x, v, w         (N, 3)       position [m], velocity [m/s], angular velocity [rad/s]
 force, torque   (N, 3)       total force [N] / torque [N m] of the last evaluation
-f_ext           (N, 3)       external force [N] (drag, pressure gradient: coupling)
+f_ext           (N, 3)       external force [N] (coupling: -V_p grad p; held between gas steps)
+u_gas           (N, 3)       gas velocity at the particle [m/s] (coupling)
+drag_beta       (N,)         drag coefficient beta_p [kg/s]: F_drag = beta_p (u_gas - v),
+                             integrated implicitly in the kicks (coupling; 0 = no gas)
 radius          (N,)         [m] (polydisperse)
 mass, inertia   (N,)         [kg], [kg m^2] (solid sphere: 2/5 m r^2)
 material        (N,) int32   material index into the pair table
@@ -33,8 +36,8 @@ from ..backend import Backend
 from .mesh_walls import MESH_SLOTS
 from .neighbors import NeighborList
 
-FIELDS_3 = ("x", "v", "w", "force", "torque", "f_ext")
-FIELDS_1 = ("radius", "mass", "inertia", "liquid", "temperature")
+FIELDS_3 = ("x", "v", "w", "force", "torque", "f_ext", "u_gas")
+FIELDS_1 = ("radius", "mass", "inertia", "liquid", "temperature", "drag_beta")
 FIELDS_INT = {"material": np.int32, "fixed": np.int8, "pid": np.int64}
 
 

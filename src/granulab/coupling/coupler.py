@@ -1,0 +1,185 @@
+"""Two-way CFD-DEM coupling: one gas step every N DEM steps (DESIGN.md §3 coupling).
+
+Scheme of one coupling interval, starting at DEM step k (particles at t_k, gas at t_k):
+
+1. void fraction of the particles at t_k -> eps_g(t_k + T) of the gas step (its change
+   is the ∂eps/∂t of the continuity equation); 001 eq (3);
+2. interpolate the gas (old velocity, new eps) to the particles, drag coefficients
+   beta_i from the closure at the current slip; cell beta_c and source s_c = sum beta_i
+   v_i with the same weights (001 eq (4));
+3. gas step of length T = n dt_DEM with beta implicit (cfd/momentum.py);
+4. interpolate the new gas velocity and pressure gradient to the particles: the DEM
+   steps k+1 .. k+n see F = beta_i (u_g - v) (implicit in the kicks, dem/integrator.py)
+   and -V_p grad p (in ``f_ext``, buoyancy included).
+
+n is ``coupling.substeps``, reduced when the gas CFL limit (``GasSolver.stable_dt``) is
+shorter than n dt_DEM.  Everything the next interval needs is in the particle state
+(beta, u_gas, f_ext) and the gas state, so a checkpoint at any step restarts exactly.
+"""
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .drag.registry import drag_model_id
+from .exchange import gas_to_particle_body, momentum_balance
+from .gas_fields import CellGasFields
+from .voidfraction import VoidFraction
+
+log = logging.getLogger(__name__)
+
+
+@dataclass
+class CouplingSettings:
+    """drag: closure name (coupling/drag); void_fraction: 'centre' | 'divided' |
+    'smoothed'; substeps: most DEM steps per gas step; eps_min: lower clip of eps_g;
+    pressure_force: apply -V_p grad p; mean_diameter: <d> [m] for lb_polydisperse
+    (None: number mean of the particles at the start)."""
+
+    drag: str = "gidaspow"
+    void_fraction: str = "divided"
+    substeps: int = 50
+    eps_min: float = 0.3
+    pressure_force: bool = True
+    mean_diameter: float | None = None
+
+
+class CFDDEMCoupler:
+    """Couples a :class:`~granulab.cfd.GasSolver` and a :class:`~granulab.dem.solver.DEMSolver`."""
+
+    def __init__(self, gas, dem, state, settings: CouplingSettings, dt_dem: float):
+        self.gas = gas
+        self.dem = dem
+        self.state = state
+        self.settings = settings
+        self.dt = float(dt_dem)
+        be = gas.backend
+        self.be = be
+        xp = be.xp
+        g = gas.grid
+        self.drag_id = drag_model_id(settings.drag)
+        self.vf = VoidFraction(be, settings.void_fraction, g.origin, g.spacing, g.shape,
+                               eps_min=settings.eps_min)
+        self.fields = CellGasFields(g, gas.flags, be)
+        phi = np.asarray(gas.model.open_fraction, dtype=float).ravel()
+        self.open_volume = xp.asarray(phi * g.cell_volume)            # (ncell,) [m^3]
+        self._inv_open = xp.asarray(np.where(phi > 0.0, 1.0 / np.maximum(phi * g.cell_volume, 1e-300), 0.0))
+        self._open = xp.asarray(phi > 0.0)
+        self.rho_g = float(gas.model.gas.density)
+        self.mu_g = float(gas.model.gas.viscosity)
+        self.eps_p = xp.ones(state.n)
+        self.next_gas_step = 0
+        self.last_substeps = 0
+        self.gas_steps = 0
+        self.d_mean = settings.mean_diameter
+        dem.coupled = 1
+
+    # ------------------------------------------------------------------ pieces
+    def _gas_fraction(self):
+        """(ncell,) eps_g of the current particle positions, 1 in closed cells."""
+        xp = self.be.xp
+        solid = self.vf.solid_volume()
+        eps = xp.clip(1.0 - solid * self._inv_open, self.settings.eps_min, 1.0)
+        return xp.where(self._open, eps, 1.0)
+
+    def _interpolate(self, update_beta: bool) -> None:
+        st, xp = self.state, self.be.xp
+        if self.eps_p.shape[0] != st.n:
+            self.eps_p = xp.ones(st.n)
+        g = self.gas
+        eps = g.grid.interior(g.eps_new if g._eps_pending else g.eps_old).reshape(-1)
+        u = self.fields.velocity(g.vel)
+        gp = self.fields.pressure_gradient(g.pressure)
+        self._u_cell = u
+        gas_to_particle_body(self.be, st.n, self.vf.cell, self.vf.weight, xp.ascontiguousarray(eps), u, gp, st.v,
+                             st.radius, self.drag_id, self.rho_g, self.mu_g, float(self.d_mean),
+                             int(self.settings.pressure_force), int(update_beta), st.drag_beta,
+                             st.u_gas, st.f_ext, self.eps_p)
+
+    def _cell_exchange(self):
+        """(beta_c (ncell,) [kg/m^3/s], s_c (ncell, 3) [N/m^3]) from the particles."""
+        st, xp = self.state, self.be.xp
+        vals = xp.empty((st.n, 4))
+        vals[:, 0] = st.drag_beta
+        vals[:, 1:] = st.drag_beta[:, None] * st.v
+        cell = self.vf.distribute(vals) * self._inv_open[:, None]
+        return cell[:, 0], cell[:, 1:]
+
+    def substeps_now(self) -> int:
+        """DEM steps of the next gas step: ``substeps``, fewer if the gas CFL needs it."""
+        n_cfl = int(math.floor(self.gas.stable_dt() / self.dt * (1.0 + 1e-12)))
+        return max(1, min(int(self.settings.substeps), n_cfl))
+
+    # ------------------------------------------------------------------ public
+    def start(self) -> None:
+        """Initial gas fraction (no time derivative) and gas forces on the particles."""
+        st, xp = self.state, self.be.xp
+        if self.d_mean is None:
+            self.d_mean = float(2.0 * xp.mean(st.radius)) if st.n else 1.0
+        self.vf.update(st.x, st.radius)
+        self.gas.initialize_gas_fraction(self._gas_fraction().reshape(self.gas.grid.shape))
+        self._interpolate(update_beta=True)
+
+    def due(self, step: int) -> bool:
+        return step >= self.next_gas_step
+
+    def exchange(self, step: int) -> None:
+        """One coupling interval from DEM step ``step``: gas step, then new particle forces."""
+        st, xp, g = self.state, self.be.xp, self.gas
+        if self.d_mean is None:
+            self.d_mean = float(2.0 * xp.mean(st.radius)) if st.n else 1.0
+        self.vf.update(st.x, st.radius)
+        shape = g.grid.shape
+        g.set_gas_fraction(self._gas_fraction().reshape(shape))
+        f_old = st.f_ext.copy()
+        self._interpolate(update_beta=True)
+        beta_c, s_c = self._cell_exchange()
+        g.beta[...] = beta_c.reshape(shape)
+        src = g.momentum_source
+        for c in range(3):
+            src[c][...] = s_c[:, c].reshape(shape)
+        n = self.substeps_now()
+        g.step(n * self.dt)
+        self._interpolate(update_beta=False)
+        # the forces of step k were computed with the old f_ext: swap it in now
+        st.force += st.f_ext - f_old
+        self.next_gas_step = step + n
+        self.last_substeps = n
+        self.gas_steps += 1
+
+    def momentum_balance(self):
+        """Host ((3,), (3,)): drag on the particles and momentum source on the gas [N]
+        for the current state and cell velocities (equal and opposite to round-off)."""
+        st, xp = self.state, self.be.xp
+        self.vf.update(st.x, st.radius)
+        self._interpolate(update_beta=True)
+        beta_c, s_c = self._cell_exchange()
+        on_p, on_g = momentum_balance(xp, st.drag_beta, st.u_gas, st.v, beta_c, s_c,
+                                      self._u_cell, self.open_volume)
+        return self.be.to_host(on_p), self.be.to_host(on_g)
+
+    # ------------------------------------------------------------------ restart
+    def state_dict(self) -> tuple[dict, dict]:
+        """(arrays, meta) for a checkpoint: the gas state and the coupling clock."""
+        gs = self.gas.state_dict()
+        arrays = {f"gas_{k}": v for k, v in gs.items() if isinstance(v, np.ndarray)}
+        arrays["coupling_eps_p"] = self.be.to_host(self.eps_p)
+        meta = {k: v for k, v in gs.items() if not isinstance(v, np.ndarray)}
+        meta.update(next_gas_step=self.next_gas_step, gas_steps=self.gas_steps,
+                    d_mean=self.d_mean, last_substeps=self.last_substeps)
+        return arrays, meta
+
+    def load_state_dict(self, arrays: dict, meta: dict) -> None:
+        gs = {k[4:]: v for k, v in arrays.items() if k.startswith("gas_")}
+        gs.update({k: meta[k] for k in ("time", "step", "dt_prev", "rate")})
+        self.gas.load_state_dict(gs)
+        self.eps_p = self.be.xp.asarray(arrays["coupling_eps_p"])
+        self.next_gas_step = int(meta["next_gas_step"])
+        self.gas_steps = int(meta["gas_steps"])
+        self.d_mean = float(meta["d_mean"])
+        self.last_substeps = int(meta["last_substeps"])
+        # the void-fraction pieces follow from the restored positions
+        self.vf.update(self.state.x, self.state.radius)
