@@ -2,7 +2,7 @@
 
 Runs ``cases/fluidisation/umf_sweep.toml`` (or reads an existing results directory) and
 evaluates, per velocity step, the mean bed pressure drop over the second half of the
-step.  The plateau is the mean over the steps held for >= 0.25 s (the case holds two
+step (over a hold of >= 0.25 s: from 0.1 s after its start).  The plateau is the mean over the steps held for >= 0.25 s (the case holds two
 velocities well above U_mf that long, to average over the bubbles); U_mf is where the
 fixed-bed branch (a fit dp = a U + b U^2 through the origin over the steps below 0.8 of
 the plateau) reaches the plateau.  Reference: bed weight minus buoyancy over the column
@@ -36,7 +36,9 @@ def analyse(results: Path) -> dict:
     ends = [s[0] for s in steps[1:]] + [case.run.end_time]
     U, DP, HOLD = [], [], []
     for (t0, u), t1 in zip(steps, ends):
-        sel = (t > 0.5 * (t0 + t1)) & (t <= t1 + 1e-12)
+        # short steps: their second half; long holds: from 0.1 s after the step on
+        start = t0 + 0.1 if t1 - t0 >= 0.25 - 1e-9 else 0.5 * (t0 + t1)
+        sel = (t > start) & (t <= t1 + 1e-12)
         if u > 0 and sel.any():
             U.append(u)
             DP.append(float(dp[sel].mean()))
