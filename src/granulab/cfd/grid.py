@@ -189,6 +189,20 @@ class StaggeredGrid:
         return b[tuple(sl)]
 
 
+def cell_centred_velocity(grid: StaggeredGrid, vel, xp=np):
+    """(nx, ny, nz, 3) cell-centred velocity [m/s]: the mean of the two face values of
+    each component of the face array ``vel`` (NumPy or CuPy, per ``xp``)."""
+    out = xp.empty(grid.shape + (3,))
+    for c in range(3):
+        b = grid.face_block(vel, c)
+        lo = [slice(1, -1)] * 3
+        hi = [slice(1, -1)] * 3
+        lo[c] = slice(0, grid.shape[c])
+        hi[c] = slice(1, grid.shape[c] + 1)
+        out[..., c] = 0.5 * (b[tuple(lo)] + b[tuple(hi)])
+    return out
+
+
 def fluid_fraction_from(grid: StaggeredGrid,
                         geometry: np.ndarray | Callable[[np.ndarray], np.ndarray] | None,
                         samples: int = 4) -> np.ndarray:

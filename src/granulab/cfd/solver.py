@@ -18,6 +18,7 @@ import numpy as np
 from granulab.backend import Backend, get_backend
 
 from .boundary import InletZone
+from .grid import cell_centred_velocity
 from .errors import CFDDivergenceError, CFDInputError, PressureSolveError
 from .model import GasModel
 from .momentum import continuity_balance, momentum_predictor, velocity_correction
@@ -213,22 +214,24 @@ class GasSolver:
         arr = self.model.arrays
         h = min(self.grid.spacing)
         # the gas enters an inlet face through the open part of its inner cell: u = q / phi
-        g = self.grid
-        N = g.n_padded
         faces = np.flatnonzero(arr.inlet_flux)
         u_in = 0.0
         if faces.size:
-            c = faces // N
-            cell = faces % N
-            stride = np.array([g.padded_shape[1] * g.padded_shape[2], g.padded_shape[2], 1])[c]
-            inner = np.where(arr.flags[cell] == FLUID, cell, cell + stride)
-            phi = np.maximum(arr.open_fraction[inner], 1e-3)
+            phi = np.maximum(arr.open_fraction[self._inner_cells(faces)], 1e-3)
             u_in = float(np.max(np.abs(arr.inlet_flux[faces]) / phi))
         # a jet cell settles where its momentum source S balances the momentum flux
         # ρ u² A leaving it: u ≈ sqrt(S h / ρ)
         s_jet = float(np.max(np.abs(arr.jet_momentum), initial=0.0))
         u_jet = math.sqrt(s_jet * h / self.rho)
         return max(u_in, u_jet) / h
+
+    def _inner_cells(self, faces: np.ndarray) -> np.ndarray:
+        """Padded index of the gas cell next to each boundary face (flat face indices)."""
+        g = self.grid
+        N = g.n_padded
+        cell = faces % N
+        stride = np.array([g.padded_shape[1] * g.padded_shape[2], g.padded_shape[2], 1])[faces // N]
+        return np.where(self.model.arrays.flags[cell] == FLUID, cell, cell + stride)
 
     def stable_dt(self) -> float:
         """Largest dt allowed by the CFL target, explicit diffusion and dt_max [s]."""
@@ -380,17 +383,7 @@ class GasSolver:
     # ------------------------------------------------------------ output
     def cell_velocity(self) -> np.ndarray:
         """(nx, ny, nz, 3) cell-centred gas velocity (host copy) [m/s]."""
-        vel = self.backend.to_host(self.vel)
-        g = self.grid
-        out = np.empty(g.shape + (3,))
-        for c in range(3):
-            b = g.face_block(vel, c)
-            lo = [slice(1, -1)] * 3
-            hi = [slice(1, -1)] * 3
-            lo[c] = slice(0, g.shape[c])
-            hi[c] = slice(1, g.shape[c] + 1)
-            out[..., c] = 0.5 * (b[tuple(lo)] + b[tuple(hi)])
-        return out
+        return cell_centred_velocity(self.grid, self.backend.to_host(self.vel))
 
     def fields(self) -> dict[str, np.ndarray]:
         """Cell-centred host arrays for the writers: velocity (nx, ny, nz, 3) [m/s],
@@ -421,12 +414,8 @@ class GasSolver:
         out = {}
         for table, sign_in in ((self.model.arrays.zones, True), (self.model.arrays.outlets, False)):
             for name, (faces, weight) in table.items():
-                c = faces // N
-                cell = faces % N
-                inner = np.where(self.model.arrays.flags[cell] == FLUID, cell,
-                                 cell + np.array([g.padded_shape[1] * g.padded_shape[2],
-                                                  g.padded_shape[2], 1])[c])
-                area = np.array([g.face_area(a) for a in range(3)])[c]
+                inner = self._inner_cells(faces)
+                area = np.array([g.face_area(a) for a in range(3)])[faces // N]
                 flux = vel[faces] * phi[inner] * eps[inner] * area * self.rho
                 if sign_in:
                     sgn = np.sign(self.model.arrays.inlet_flux[faces])

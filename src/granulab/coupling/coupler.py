@@ -75,7 +75,14 @@ class CFDDEMCoupler:
         self.last_substeps = 0
         self.gas_steps = 0
         self.d_mean = settings.mean_diameter
+        self._cell_fields = None  # (gas step, cell velocity, cell pressure gradient)
         dem.coupled = 1
+
+    def _ensure_mean_diameter(self) -> None:
+        """<d> for lb_polydisperse: the configured value, else the particles' number mean."""
+        if self.d_mean is None:
+            st = self.state
+            self.d_mean = float(2.0 * self.be.xp.mean(st.radius)) if st.n else 1.0
 
     # ------------------------------------------------------------------ pieces
     def _gas_fraction(self):
@@ -91,8 +98,11 @@ class CFDDEMCoupler:
             self.eps_p = xp.ones(st.n)
         g = self.gas
         eps = g.grid.interior(g.eps_new if g._eps_pending else g.eps_old).reshape(-1)
-        u = self.fields.velocity(g.vel)
-        gp = self.fields.pressure_gradient(g.pressure)
+        if self._cell_fields is None or self._cell_fields[0] != g.step_count:
+            # the gas changes only in its steps: compute once per gas step, reuse until the next
+            self._cell_fields = (g.step_count, self.fields.velocity(g.vel),
+                                 self.fields.pressure_gradient(g.pressure))
+        _, u, gp = self._cell_fields
         self._u_cell = u
         gas_to_particle_body(self.be, st.n, self.vf.cell, self.vf.weight, xp.ascontiguousarray(eps), u, gp, st.v,
                              st.radius, self.drag_id, self.rho_g, self.mu_g, float(self.d_mean),
@@ -116,9 +126,8 @@ class CFDDEMCoupler:
     # ------------------------------------------------------------------ public
     def start(self) -> None:
         """Initial gas fraction (no time derivative) and gas forces on the particles."""
-        st, xp = self.state, self.be.xp
-        if self.d_mean is None:
-            self.d_mean = float(2.0 * xp.mean(st.radius)) if st.n else 1.0
+        st = self.state
+        self._ensure_mean_diameter()
         self.vf.update(st.x, st.radius)
         self.gas.initialize_gas_fraction(self._gas_fraction().reshape(self.gas.grid.shape))
         self._interpolate(update_beta=True)
@@ -128,9 +137,8 @@ class CFDDEMCoupler:
 
     def exchange(self, step: int) -> None:
         """One coupling interval from DEM step ``step``: gas step, then new particle forces."""
-        st, xp, g = self.state, self.be.xp, self.gas
-        if self.d_mean is None:
-            self.d_mean = float(2.0 * xp.mean(st.radius)) if st.n else 1.0
+        st, g = self.state, self.gas
+        self._ensure_mean_diameter()
         self.vf.update(st.x, st.radius)
         shape = g.grid.shape
         g.set_gas_fraction(self._gas_fraction().reshape(shape))
@@ -181,5 +189,6 @@ class CFDDEMCoupler:
         self.gas_steps = int(meta["gas_steps"])
         self.d_mean = float(meta["d_mean"])
         self.last_substeps = int(meta["last_substeps"])
+        self._cell_fields = None
         # the void-fraction pieces follow from the restored positions
         self.vf.update(self.state.x, self.state.radius)

@@ -88,7 +88,7 @@ def gas_to_particle_body(i, cell, weight, eps_cell, u_cell, gradp_cell, v, radiu
     eps_p[i] = e
 
 
-def particle_drag(xp, beta_p, u_gas, v):
+def particle_drag(beta_p, u_gas, v):
     """(N, 3) drag force beta_p (u_gas - v) on each particle [N]."""
     return beta_p[:, None] * (u_gas - v)
 
@@ -96,6 +96,6 @@ def particle_drag(xp, beta_p, u_gas, v):
 def momentum_balance(xp, beta_p, u_gas, v, beta_cell, source_cell, u_cell, open_volume):
     """(total drag on the particles (3,), total momentum source on the gas (3,)) [N]:
     the gas source is sum_c phi_c V_c (s_c - beta_c u_c); the two sum to round-off."""
-    on_particles = xp.sum(particle_drag(xp, beta_p, u_gas, v), axis=0)
+    on_particles = xp.sum(particle_drag(beta_p, u_gas, v), axis=0)
     on_gas = xp.sum(open_volume[:, None] * (source_cell - beta_cell[:, None] * u_cell), axis=0)
     return on_particles, on_gas

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..cfd.grid import cell_centred_velocity
 from ..cfd.stencil import FLUID
 
 
@@ -51,16 +52,7 @@ class CellGasFields:
 
     def velocity(self, vel):
         """(ncell, 3) cell-centred gas velocity [m/s] from the face array ``vel``."""
-        g, xp = self.grid, self.xp
-        out = xp.empty(g.shape + (3,))
-        for c in range(3):
-            b = g.face_block(vel, c)
-            lo = [slice(1, -1)] * 3
-            hi = [slice(1, -1)] * 3
-            lo[c] = slice(0, g.shape[c])
-            hi[c] = slice(1, g.shape[c] + 1)
-            out[..., c] = 0.5 * (b[tuple(lo)] + b[tuple(hi)])
-        return out.reshape(-1, 3)
+        return cell_centred_velocity(self.grid, vel, self.xp).reshape(-1, 3)
 
     def pressure_gradient(self, pressure):
         """(ncell, 3) cell-centred pressure gradient [Pa/m] from the padded pressure."""
