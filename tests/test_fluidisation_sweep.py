@@ -1,0 +1,71 @@
+"""Issue 4: a velocity sweep through a bed of particles shows the pressure-drop plateau
+at bed weight / area (3 %) and U_mf within 15 % of Wen & Yu (1966).
+
+The sweep runs the shipped case ``fluidisation/umf_sweep`` as it ships (2500 glass beads,
+1 mm, 1.55 s simulated, ~3 min on 2 cores).  It is deterministic on the CPU (every kernel
+index is computed independently; the reductions are NumPy's), so the numbers below are
+the numbers of every CI run: plateau -0.6 %, U_mf -0.4 % (validation/README.md).
+Tolerances: those of issue 4.  Why they hold with margin: the plateau is averaged over two
+0.4 s holds above U_mf (the bubbles' pressure fluctuations, +-5 % per 10 ms sample,
+average to < 1 % over 60 samples); U_mf from the Ergun-form fit over four fixed-bed
+steps, whose scatter (< 1 %) is far below 15 %.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from granulab.analysis.fluidisation import analyse_umf_sweep, step_means, umf_from_steps
+
+
+def test_umf_from_an_exact_ergun_branch_and_plateau():
+    # dp = a U + b U^2 up to U_mf, then flat: the fit through the origin recovers the
+    # crossing exactly (least squares on exact data), and the plateau is the hold mean.
+    a, b, u_mf = 150.0, 80.0, 0.5
+    plateau = a * u_mf + b * u_mf ** 2
+    U = np.array([0.1, 0.2, 0.3, 0.35, 0.6, 0.9])
+    DP = np.where(U < u_mf, a * U + b * U ** 2, plateau)
+    HOLD = np.array([0.1, 0.1, 0.1, 0.1, 0.4, 0.4])
+    got_umf, got_plateau = umf_from_steps(U, DP, HOLD)
+    assert got_plateau == pytest.approx(plateau, rel=1e-12)
+    assert got_umf == pytest.approx(u_mf, rel=1e-10)
+
+
+def test_step_means_average_the_settled_part_of_each_step():
+    # short step: second half; long hold (>= 0.25 s): from 0.1 s after its start
+    t = np.arange(1, 101) * 0.01
+    dp = np.where(t <= 0.2, 10.0 * t, 7.0)
+    dp[(t > 0.2) & (t <= 0.3)] = 100.0  # transient at the start of the long hold
+    U, DP, HOLD = step_means(t, dp, [(0.0, 0.0), (0.1, 0.5), (0.2, 1.0)], 1.0)
+    np.testing.assert_allclose(U, [0.5, 1.0])
+    assert DP[0] == pytest.approx(np.mean(10.0 * t[(t > 0.15) & (t <= 0.2)]), rel=1e-12)
+    assert DP[1] == pytest.approx(7.0, rel=1e-12)
+    np.testing.assert_allclose(HOLD, [0.1, 0.8])
+
+
+def test_missing_plateau_hold_is_an_error():
+    with pytest.raises(ValueError, match="no hold"):
+        umf_from_steps([0.1, 0.2], [1.0, 2.0], [0.1, 0.1])
+
+
+@pytest.mark.slow
+def test_velocity_sweep_gives_the_plateau_and_umf(tmp_path):
+    from granulab.cli import CASES_DIR
+    from granulab.config import load_case
+    from granulab.simulation import Simulation
+
+    case = load_case(CASES_DIR / "fluidisation" / "umf_sweep.toml")
+    case.output.vtk = False
+    case.output.hdf5 = False
+    case.output.report = False
+    case.run.checkpoint_interval = case.run.end_time  # stats.csv is all the test reads
+    sim = Simulation(case, out_dir=tmp_path / "sweep", device="cpu")
+    sim.run()
+    r = analyse_umf_sweep(tmp_path / "sweep")
+    assert math.isclose(r["weight_over_area"], 125.3, rel_tol=2e-3)  # 2500 beads, 16 x 16 mm
+    assert abs(r["plateau_error"]) < 0.03, r
+    assert abs(r["u_mf_error"]) < 0.15, r
+    # the fixed-bed branch rises with U: dp(0.1) < dp(0.2) < dp(0.3) < dp(0.4)
+    assert np.all(np.diff(r["bed_pressure_drop"][:4]) > 0), r
