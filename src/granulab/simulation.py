@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import csv
 import io as _io
+import json
 import logging
 import math
 import signal
@@ -82,6 +83,12 @@ class Simulation:
                 self.gas, self.solver, self.state,
                 CouplingSettings(c.drag, c.void_fraction, c.substeps, c.eps_min,
                                  c.pressure_force, c.mean_diameter), self.dt)
+        from .analysis.probes import CompartmentProbe, resolve_compartments
+        from .spray import build_spray
+
+        self.spray = build_spray(case, self.state, self.backend)
+        self.probe = CompartmentProbe(resolve_compartments(case),
+                                      round(case.analysis.sample_interval / self.dt), self.dt)
         self._fluid = None
         if self.state.n:
             self.flow.next_pid = self.state.n
@@ -172,6 +179,10 @@ class Simulation:
                 row[f"wall_impacts[{name}]"] = float(xp.sum(st.wall_tally[:, k, 0]))
         if self.gas is not None:
             row.update(self.gas_stats())
+        if self.spray is not None:
+            row.update(self.spray.stats())
+        if self.probe:
+            row.update(self.probe.counts(st, self.backend))
         return row
 
     def gas_stats(self) -> dict[str, float]:
@@ -223,23 +234,45 @@ class Simulation:
         atomic_write_text(path, text + buf.getvalue())
         if self._store is not None:
             self._store.append_series("dem", st.time, {k: v for k, v in row.items() if k != "time"})
-        host = {n: self.backend.to_host(getattr(st, n)) for n in ("x", "v", "w", "radius", "pid", "material")}
+        names = ["x", "v", "w", "radius", "pid", "material"]
+        if self.spray is not None:
+            names += ["residence", "liquid", "spray"]
+        host = {n: self.backend.to_host(getattr(st, n)) for n in names}
+        self._drain_spray()
         if self._store is not None:
+            if self.probe:
+                self._store.attrs["compartment_summary"] = json.dumps(self.probe.summary())
+            if self.spray is not None:
+                self._store.attrs["spray_zone"] = json.dumps(self.spray.describe())
             self._store.write_snapshot("particles", st.time, host)
             self._store.flush()
         if self._pvd is not None:
             k = int(round(st.time / self.case.run.output_interval))
             f = self.out_dir / "particles" / f"particles_{k:06d}.vtp"
-            write_vtp(f, host["x"], {"velocity": host["v"], "angular_velocity": host["w"],
-                                     "radius": host["radius"], "id": host["pid"],
-                                     "material": host["material"]}, time=st.time)
+            point_data = {"velocity": host["v"], "angular_velocity": host["w"],
+                          "radius": host["radius"], "id": host["pid"], "material": host["material"]}
+            if self.spray is not None:
+                point_data.update({"spray_zone_time": host["residence"][:, 0],
+                                   "spray_zone_exits": host["residence"][:, 1],
+                                   "liquid": host["liquid"], "liquid_received": host["spray"][:, 0]})
+            write_vtp(f, host["x"], point_data, time=st.time)
             self._pvd.add(st.time, f)
         if self._fluid is not None:
             self._fluid.write(self.gas, st.time, int(round(st.time / self.case.run.output_interval)))
 
+    def _drain_spray(self) -> None:
+        """Move the completed spray-zone passes into results.h5 (events ``spray_passes``,
+        ``time`` = exit time)."""
+        if self.spray is None:
+            return
+        table = self.spray.drain()
+        if table is not None and len(table["pid"]) and self._store is not None:
+            self._store.append_events("spray_passes", {"time": table["t_out"], **table})
+
     # ------------------------------------------------------------------ checkpoints
     def checkpoint(self) -> Path:
         st = self.state
+        self._drain_spray()  # the slots in the checkpoint are then empty: no pass twice
         arrays = st.to_host()
         arrays["wall_params"] = self.model.walls.params
         arrays["wall_kin"] = self.model.walls.kin
@@ -250,6 +283,11 @@ class Simulation:
             gas_arrays, gas_meta = self.coupler.state_dict()
             arrays.update(gas_arrays)
             meta["coupling"] = gas_meta
+        if self.spray is not None:
+            meta["spray"] = self.spray.state_dict()
+        if self.probe:
+            probe_arrays, meta["probe"] = self.probe.state_dict()
+            arrays.update(probe_arrays)
         return save_checkpoint(self.out_dir, st.step_count, st.time, arrays, meta,
                                keep=self.case.run.checkpoints_kept)
 
@@ -264,6 +302,10 @@ class Simulation:
         self.flow.load_state_dict(ck.meta["flow"])
         if self.coupler is not None:
             self.coupler.load_state_dict(ck.arrays, ck.meta["coupling"])
+        if self.spray is not None:
+            self.spray.load_state_dict(ck.meta["spray"])
+        if self.probe:
+            self.probe.load_state_dict(ck.arrays, ck.meta["probe"])
         self.solver.forces_ready = True  # forces of the last step are in the state
 
     # ------------------------------------------------------------------ run
@@ -294,15 +336,21 @@ class Simulation:
                     self.coupler.start()
                 self._write_output()
                 self.checkpoint()
-            coupler = self.coupler
+            coupler, spray, probe = self.coupler, self.spray, self.probe
             while st.step_count < n_end:
                 if coupler is not None and coupler.due(st.step_count):
                     coupler.exchange(st.step_count)
                 self.solver.step(st, dt)
                 k = st.step_count
                 st.time = k * dt  # no drift of the clock over millions of steps
+                if spray is not None:
+                    spray.after_step((k - 1) * dt, dt)
+                    if spray.needs_drain():
+                        self._drain_spray()
                 if self.flow:
                     self.flow.apply(st, k, st.time, dt)
+                if probe and k % probe.every == 0:
+                    probe.sample(st, self.backend)
                 if k % self.n_output == 0:
                     self._write_output()
                 if k % self.n_checkpoint == 0:

@@ -5,7 +5,7 @@ import typing
 
 from pydantic import BaseModel
 
-from . import apparatus_schema, gas_schema, schema
+from . import apparatus_schema, gas_schema, schema, spray_schema
 
 
 def _type_name(ann) -> str:
@@ -64,6 +64,10 @@ SECTIONS = [
     ("gas.boundaries: region = { ... }", gas_schema.FaceRegion), ("[[gas.jets]]", gas_schema.JetSpec),
     ("[coupling]", gas_schema.CouplingSection),
     ("[apparatus]", apparatus_schema.ApparatusSection),
+    ("[spray]", spray_schema.SpraySection), ("spray.zone = { ... }", spray_schema.ZoneSpec),
+    ("[[spray.nozzles]]", spray_schema.NozzleSpec), ("[spray.droplets]", spray_schema.DropletSpec),
+    ("[analysis]", spray_schema.AnalysisSection),
+    ("[[analysis.compartments]]", spray_schema.CompartmentSpec),
 ]
 
 

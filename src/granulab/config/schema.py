@@ -12,6 +12,7 @@ from pydantic import Field, field_validator, model_validator
 from .apparatus_schema import ApparatusSection
 from .base import Positive, Strict, Vec3
 from .gas_schema import CouplingSection, GasSection
+from .spray_schema import AnalysisSection, SpraySection
 
 
 class CaseInfo(Strict):
@@ -254,6 +255,8 @@ class Case(Strict):
     coupling: CouplingSection = Field(
         default_factory=CouplingSection, description="gas-particle coupling (used when [gas] is given)")
     apparatus: ApparatusSection | None = Field(None, description="a parametrised granulator whose walls, gas boundaries and regions join the case's")
+    spray: SpraySection | None = Field(None, description="spray zone, nozzles and liquid deposition (omit: no spray)")
+    analysis: AnalysisSection = Field(default_factory=AnalysisSection, description="online analytics: compartments, sampling")
 
     # set by the loader: where relative paths are resolved and errors are reported
     source: str | None = Field(None, exclude=True, description="file the case was read from")

@@ -17,13 +17,18 @@ pid             (N,) int64   stable particle id (survives re-sorting and removal
 coll            (N, 2)       particle-particle collisions: count, sum impact speed
 liquid          (N,)         liquid mass on the particle [kg] (spray issues)
 temperature     (N,)         [K] (heat transfer issue)
-residence       (N, 4)       residence-time accumulators (analytics issue)
+residence       (N, 4)       spray-zone accumulators: time inside [s], exits, first entry,
+                             last exit [s] (:mod:`granulab.spray.tracker`)
+spray           (N, 3)       liquid received [kg] (cumulative), spray hits (droplets or
+                             spray events), wetted surface fraction phi [-]
 hist_w          (N, n_w, H)  particle-wall tangential (+ rolling) spring
 touch_w         (N, n_w)     int8 particle-wall contact flag
 wall_tally      (N, n_w, 3)  per wall: impacts, sum impact speed, current normal force
 slot_tri        (N, S) int32 triangle of each mesh-contact history slot (-1 = free)
 hist_m          (N, S, H)    mesh-contact springs (S = MESH_SLOTS, 0 if no mesh)
 =============== ============ =======================================================
+
+Models and analysis probes register further per-particle arrays with :meth:`add_array`.
 
 The contact list with its history (:class:`~granulab.dem.neighbors.NeighborList`) is
 part of the state too: an exact restart needs it.
@@ -67,14 +72,28 @@ class ParticleState:
         self.slot_tri = xp.full((n, ns), -1, dtype=np.int32)
         self.hist_m = xp.zeros((n, ns, history_width))
         self.wall_near = xp.zeros(n, dtype=np.int64)
+        self.spray = xp.zeros((n, 3))
+        self._extra: dict[str, tuple[tuple[int, ...], object, float]] = {}
         self.contacts = NeighborList(backend, n, history_width, skin, resort_every)
         self.time = 0.0
         self.step_count = 0
 
     # --- per-particle array bookkeeping ---------------------------------------------
     def particle_array_names(self) -> list[str]:
-        return [*FIELDS_3, *FIELDS_1, *FIELDS_INT, "coll", "residence", "hist_w",
-                "touch_w", "wall_tally", "slot_tri", "hist_m", "wall_near"]
+        return [*FIELDS_3, *FIELDS_1, *FIELDS_INT, "coll", "residence", "spray", "hist_w",
+                "touch_w", "wall_tally", "slot_tri", "hist_m", "wall_near", *self._extra]
+
+    def add_array(self, name: str, shape: tuple[int, ...] = (), dtype=np.float64,
+                  fill: float = 0.0) -> None:
+        """Register one more per-particle array ``name`` of shape (N, *shape) (an analysis
+        probe's or a model's), filled with ``fill``: it is then re-sorted, resized,
+        checkpointed and restored with the others."""
+        if name in self._extra:
+            return
+        if hasattr(self, name):
+            raise ValueError(f"particle array {name!r} exists already")
+        self._extra[name] = (tuple(shape), dtype, fill)
+        setattr(self, name, self.be.xp.full((self.n, *shape), fill, dtype=dtype))
 
     def permute(self, order) -> None:
         """Reorder every per-particle array: new i = old order[i] (re-sorting)."""
@@ -97,6 +116,8 @@ class ParticleState:
                 pad = xp.zeros((n_new,) + a.shape[1:], dtype=a.dtype)
                 if name == "slot_tri":
                     pad[...] = -1
+                elif name in self._extra and self._extra[name][2] != 0:
+                    pad[...] = self._extra[name][2]
                 a = xp.concatenate([a, pad])
             setattr(self, name, a)
         n_keep = int(keep.shape[0])
