@@ -384,3 +384,11 @@ def test_seed_like_cases_build(path, tmp_path):
     sim = Simulation(case, out_dir=tmp_path / "out", device="cpu")
     assert sim.state.n == sum(p.count for p in case.particles)
     assert sim.gas is not None
+
+
+def test_apparatus_reference_doc_is_current():
+    # docs/apparatus.md is generated from the builders: regenerate it when they change
+    from granulab.apparatus.reference import apparatus_reference_markdown
+
+    doc = Path(__file__).resolve().parents[1] / "docs" / "apparatus.md"
+    assert doc.read_text() == apparatus_reference_markdown()

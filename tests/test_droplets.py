@@ -19,7 +19,6 @@ from granulab.dem.walls import Wall, WallSet
 from granulab.geometry.primitives import Disk, Plane
 from granulab.spray.droplet_physics import (
     NO_HIT,
-    _wetted_fraction_after,
     drag_relaxation_step,
     droplet_drag_beta,
     droplet_mass,
@@ -28,6 +27,7 @@ from granulab.spray.droplet_physics import (
     trilinear_cell_centred,
     wall_segment_entry,
 )
+from granulab.spray.liquid import wetted_fraction_after
 from granulab.spray.droplets import (
     FATE_LOST,
     FATE_PARTICLE,
@@ -150,9 +150,9 @@ def test_wetted_fraction_composes():
     # phi' = 1 - (1 - phi) exp(-a / (4 pi r^2)); two footprints a1, a2 == one of a1 + a2
     r, a1, a2 = 1e-3, 2e-7, 5e-7
     A = 4 * math.pi * r * r
-    assert _wetted_fraction_after(0.0, a1, r) == pytest.approx(1 - math.exp(-a1 / A), rel=ROUND)
-    assert _wetted_fraction_after(_wetted_fraction_after(0.1, a1, r), a2, r) == pytest.approx(
-        _wetted_fraction_after(0.1, a1 + a2, r), rel=ROUND)
+    assert wetted_fraction_after(0.0, a1, r) == pytest.approx(1 - math.exp(-a1 / A), rel=ROUND)
+    assert wetted_fraction_after(wetted_fraction_after(0.1, a1, r), a2, r) == pytest.approx(
+        wetted_fraction_after(0.1, a1 + a2, r), rel=ROUND)
 
 
 def test_nozzle_sampling_sphere_and_cone():

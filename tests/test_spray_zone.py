@@ -11,62 +11,11 @@ import math
 import numpy as np
 import pytest
 
-from granulab.config import load_case
 from granulab.io import ResultsStore
 from granulab.simulation import Simulation
 from granulab.spray import EXTRUDED, REVOLVED, SprayZone
 
-CASE = """
-[case]
-name = "spray_paths"
-[run]
-end_time = {end}
-dt = 1e-4
-device = "cpu"
-output_interval = {out}
-checkpoint_interval = {ck}
-[domain]
-lo = [-0.5, -0.5, -0.5]
-hi = [0.5, 0.5, 0.5]
-[dem]
-gravity = [0.0, 0.0, 0.0]
-[[materials]]
-name = "p"
-density = 1000.0
-youngs_modulus = 1e6
-poisson_ratio = 0.3
-[[interactions]]
-materials = ["p", "p"]
-restitution = 0.9
-friction = 0.0
-[[particles]]
-material = "p"
-count = {n}
-size = {{ kind = "mono", diameter = 2e-2 }}
-region = {{ type = "box", lo = [-0.4, -0.4, -0.4], hi = [0.4, 0.4, 0.4] }}
-method = "lattice"
-[output]
-vtk = false
-report = false
-[spray]
-model = "{model}"
-mass_flow = {mdot}
-zone = {{ type = "cone", origin = [0.0, 0.0, 0.2], direction = [0.0, 0.0, -1.0], half_angle = 30.0, length = 0.3 }}
-"""
-TAN = math.tan(math.radians(30.0))
-
-
-def _case(tmp_path, n, end=0.3, model="none", mdot=0.0, out=0.05, ck=1.0):
-    p = tmp_path / "case.toml"
-    p.write_text(CASE.format(n=n, end=end, model=model, mdot=mdot, out=out, ck=ck))
-    return load_case(p)
-
-
-def _place(sim, x, v):
-    be, st = sim.backend, sim.state
-    st.x[...] = be.asarray(np.asarray(x, float))
-    st.v[...] = be.asarray(np.asarray(v, float))
-    st.contacts.valid = False
+from spray_setup import TAN, place as _place, spray_case as _case
 
 
 # ------------------------------------------------------------------ geometry
@@ -213,7 +162,7 @@ def test_compartment_probe_counts_transfers_and_collision_frequency():
     for z, c in zip(z_series, coll_series):
         st.x = np.c_[np.zeros(4), np.zeros(4), z]
         st.n = 4
-        st.coll = np.c_[np.asarray(c, float), np.zeros(4)]
+        st.coll = np.c_[np.asarray(c, float), np.zeros((4, 13))]
         probe.sample(st, be)
     s = probe.summary()
     tr = np.asarray(s["transfers_per_s"]) * 0.02  # two intervals of 0.01 s

@@ -163,6 +163,41 @@ def report(directory: Path = typer.Argument(..., metavar="DIR", help="results di
     console.print(f"report written: {path} ({time.perf_counter() - t0:.1f} s)")
 
 
+@app.command()
+def analyze(directory: Path = typer.Argument(..., metavar="DIR", help="results directory of a run"),
+            verbose: bool = typer.Option(False, "--verbose", "-v")):
+    """Recompute DIR/analysis.json from results.h5: spray-zone residence times (seed 004
+    table 4, Weibull fit), accumulated zone time, compartments and collision frequencies,
+    droplets and overspray; prints the spray-zone table."""
+    _setup_logging(verbose)
+    from .analysis.run_analysis import write_analysis
+    from .results import NotAResultsDirectoryError
+
+    try:
+        path, data = write_analysis(directory)
+    except NotAResultsDirectoryError as err:
+        _fail(str(err), EXIT_BAD_INPUT)
+    except CaseError as err:
+        _fail(f"{directory}: the stored case is not valid: {err}", EXIT_BAD_INPUT)
+    except OSError as err:
+        _fail(f"{directory}: cannot read the results: {err}", EXIT_BAD_INPUT)
+    except (KeyError, IndexError) as err:
+        _fail(f"{directory}: the results are incomplete: {err}", EXIT_BAD_INPUT)
+    from .report.analysis_tables import spray_zone_rows
+
+    rows = spray_zone_rows(data)
+    if rows:
+        from rich.table import Table
+
+        t = Table(title="Spray zone (seed 004 table 4)")
+        t.add_column("quantity")
+        t.add_column("value", justify="right")
+        for k, v in rows:
+            t.add_row(k, v)
+        console.print(t)
+    console.print(f"analysis written: {path}")
+
+
 scale_app = typer.Typer(help="Similarity scaling of a fluidised bed (prints original, scaled, invariants).")
 app.add_typer(scale_app, name="scale")
 

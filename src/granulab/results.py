@@ -19,6 +19,7 @@ read the file.  Units are SI throughout; times in seconds.
 from __future__ import annotations
 
 import csv
+import json
 import math
 import re
 import tomllib
@@ -307,6 +308,41 @@ class Results:
                 a = self._fluid_field(s, i, field)
                 total = a.copy() if total is None else total + a
         return total / len(chosen)
+
+    # ------------------------------------------------------------------ events, analysis
+    def events_names(self) -> list[str]:
+        """Event tables in results.h5 (e.g. ``spray_passes``, ``droplets``)."""
+        if not self.has_hdf5:
+            return []
+        with self._store() as s:
+            return s.list_events()
+
+    def events(self, name: str) -> dict[str, np.ndarray]:
+        """Event table ``name`` as column -> array (``spray_passes``: pid, t_in, t_out,
+        x_in, x_out, time; ``droplets``: t_born, t_removed, fate, pid, wall, x, nozzle)."""
+        with self._store() as s:
+            return s.read_events(name)
+
+    def attr_json(self, name: str):
+        """A JSON attribute of results.h5 (``compartment_summary``, ``spray_zone``), or None."""
+        if not self.has_hdf5:
+            return None
+        with self._store() as s:
+            text = s.attrs.get(name)
+        return None if text is None else json.loads(text)
+
+    def analysis(self, recompute: bool = False) -> dict:
+        """The run's statistics (:func:`granulab.analysis.run_analysis.analyze`): read from
+        ``analysis.json`` when present (and not ``recompute``), else computed."""
+        from .analysis.run_analysis import ANALYSIS_FILE, analyze
+
+        cached = getattr(self, "_analysis_cache", None)
+        if cached is not None and not recompute:
+            return cached
+        f = self.dir / ANALYSIS_FILE
+        data = json.loads(f.read_text()) if f.is_file() and not recompute else analyze(self.dir)
+        self._analysis_cache = data
+        return data
 
     # ------------------------------------------------------------------ compartments
     def compartments(self) -> list[dict[str, Any]]:

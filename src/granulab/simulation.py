@@ -86,7 +86,7 @@ class Simulation:
         from .analysis.probes import CompartmentProbe, resolve_compartments
         from .spray import build_spray
 
-        self.spray = build_spray(case, self.state, self.backend)
+        self.spray = build_spray(case, self.state, self.backend, self.model.walls)
         self.probe = CompartmentProbe(resolve_compartments(case),
                                       round(case.analysis.sample_interval / self.dt), self.dt)
         self._fluid = None
@@ -268,6 +268,9 @@ class Simulation:
         table = self.spray.drain()
         if table is not None and len(table["pid"]) and self._store is not None:
             self._store.append_events("spray_passes", {"time": table["t_out"], **table})
+        drops = self.spray.drain_droplet_events()
+        if drops is not None and len(drops["t_born"]) and self._store is not None:
+            self._store.append_events("droplets", {"time": drops["t_removed"], **drops})
 
     # ------------------------------------------------------------------ checkpoints
     def checkpoint(self) -> Path:
@@ -284,7 +287,8 @@ class Simulation:
             arrays.update(gas_arrays)
             meta["coupling"] = gas_meta
         if self.spray is not None:
-            meta["spray"] = self.spray.state_dict()
+            spray_arrays, meta["spray"] = self.spray.state_dict()
+            arrays.update(spray_arrays)
         if self.probe:
             probe_arrays, meta["probe"] = self.probe.state_dict()
             arrays.update(probe_arrays)
@@ -303,7 +307,7 @@ class Simulation:
         if self.coupler is not None:
             self.coupler.load_state_dict(ck.arrays, ck.meta["coupling"])
         if self.spray is not None:
-            self.spray.load_state_dict(ck.meta["spray"])
+            self.spray.load_state_dict(ck.arrays, ck.meta["spray"])
         if self.probe:
             self.probe.load_state_dict(ck.arrays, ck.meta["probe"])
         self.solver.forces_ready = True  # forces of the last step are in the state
@@ -344,7 +348,8 @@ class Simulation:
                 k = st.step_count
                 st.time = k * dt  # no drift of the clock over millions of steps
                 if spray is not None:
-                    spray.after_step((k - 1) * dt, dt)
+                    spray.after_step((k - 1) * dt, dt,
+                                     coupler.gas_cells() if coupler is not None and spray.droplets else None)
                     if spray.needs_drain():
                         self._drain_spray()
                 if self.flow:
@@ -387,9 +392,14 @@ class Simulation:
 
 
     def write_report(self) -> Path | None:
-        """(Re)write ``report.html``; a failure is logged, never fatal to the run."""
+        """(Re)write ``analysis.json`` and ``report.html``; a failure is logged, never
+        fatal to the run."""
         try:
+            from .analysis.run_analysis import write_analysis
             from .report import write_report
+
+            if self.case.output.hdf5:
+                write_analysis(self.out_dir)
 
             return write_report(self.out_dir)
         except Exception:  # noqa: BLE001 - the results themselves are safe on disk

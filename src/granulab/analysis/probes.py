@@ -9,7 +9,9 @@ assigns each particle to the first compartment containing its centre (index K =
   and are in j now (seed 002 Fig. 4.9: particles transferred between bottom and top);
 * per compartment: particle-time [s] (sum over samples of count x interval), the
   collisions of its particles (half the sum of the per-particle counters' increments:
-  each collision is counted by both partners), and the sum of particle speeds;
+  each collision is counted by both partners) and their impact normal speeds in the
+  kernels' log bins (the relative collision-velocity distribution), and the sum of
+  particle speeds;
 * collision frequency per compartment as seed 002 §4.1.3 defines it,
   f = collisions / (N_c^2 dt), N_c the compartment's mean particle count over the time dt.
 
@@ -22,7 +24,14 @@ import math
 
 import numpy as np
 
+from ..dem.forces import COLL_BINS, COLL_BINS_PER_DECADE, COLL_V_MIN, CT_COUNT, CT_HIST
 from ..errors import CaseError
+
+
+def impact_speed_edges() -> np.ndarray:
+    """Edges (COLL_BINS + 1,) [m/s] of the kernels' impact-speed bins (the first bin also
+    holds slower impacts, the last faster ones)."""
+    return COLL_V_MIN * 10.0 ** (np.arange(COLL_BINS + 1) / COLL_BINS_PER_DECADE)
 
 
 def resolve_compartments(case) -> list[tuple[str, object]]:
@@ -73,6 +82,7 @@ class CompartmentProbe:
         self.particle_time = np.zeros(K + 1)
         self.collisions = np.zeros(K + 1)
         self.speed_sum = np.zeros(K + 1)
+        self.impact_hist = np.zeros((K + 1, COLL_BINS))
         self.samples = 0
         self._prev: dict[str, np.ndarray] | None = None  # pid-sorted: pid, comp, coll
 
@@ -96,7 +106,7 @@ class CompartmentProbe:
         pid = to_host(state.pid)
         if len(pid) == 0:
             return
-        x, v, coll = to_host(state.x), to_host(state.v), to_host(state.coll[:, 0])
+        x, v, coll = to_host(state.x), to_host(state.v), to_host(state.coll)
         comp = self.assign(x)
         order = np.argsort(pid, kind="stable")
         pid, comp, coll = pid[order], comp[order], coll[order]
@@ -113,7 +123,10 @@ class CompartmentProbe:
             moved = a != b
             np.add.at(self.transfers, (a[moved], b[moved]), 1)
             dcoll = np.maximum(coll[seen] - prev["coll"][pos[seen]], 0.0)
-            self.collisions += 0.5 * np.bincount(b, weights=dcoll, minlength=K1)
+            self.collisions += 0.5 * np.bincount(b, weights=dcoll[:, CT_COUNT], minlength=K1)
+            for q in range(COLL_BINS):
+                self.impact_hist[:, q] += 0.5 * np.bincount(b, weights=dcoll[:, CT_HIST + q],
+                                                            minlength=K1)
         self._prev = {"pid": pid, "comp": comp, "coll": coll}
         self.samples += 1
 
@@ -132,7 +145,8 @@ class CompartmentProbe:
         t_samples = self.samples * self.interval       # what particle_time covers
         T = max(self.samples - 1, 1) * self.interval   # what transfers and collisions cover
         out = {"names": names, "sample_interval": self.interval, "samples": self.samples,
-               "transfers_per_s": (self.transfers / T).tolist(), "compartments": {}}
+               "transfers_per_s": (self.transfers / T).tolist(),
+               "impact_speed_edges": impact_speed_edges().tolist(), "compartments": {}}
         for k, n in enumerate(names):
             pt = float(self.particle_time[k])
             mean_n = pt / t_samples if t_samples > 0 else 0.0
@@ -141,13 +155,15 @@ class CompartmentProbe:
                 "mean_speed": float(self.speed_sum[k] * self.interval / pt) if pt > 0 else math.nan,
                 "collisions": float(self.collisions[k]),
                 "collision_frequency": float(self.collisions[k] / (mean_n ** 2 * T)) if mean_n > 0 else math.nan,
+                "impact_speed_counts": self.impact_hist[k].tolist(),
             }
         return out
 
     # ------------------------------------------------------------------ restart
     def state_dict(self) -> tuple[dict[str, np.ndarray], dict]:
         arrays = {"probe_transfers": self.transfers, "probe_particle_time": self.particle_time,
-                  "probe_collisions": self.collisions, "probe_speed_sum": self.speed_sum}
+                  "probe_collisions": self.collisions, "probe_speed_sum": self.speed_sum,
+                  "probe_impact_hist": self.impact_hist}
         if self._prev is not None:
             arrays.update({f"probe_prev_{k}": v for k, v in self._prev.items()})
         return arrays, {"samples": self.samples, "has_prev": self._prev is not None}
@@ -157,6 +173,7 @@ class CompartmentProbe:
         self.particle_time = np.array(arrays["probe_particle_time"], dtype=float)
         self.collisions = np.array(arrays["probe_collisions"], dtype=float)
         self.speed_sum = np.array(arrays["probe_speed_sum"], dtype=float)
+        self.impact_hist = np.array(arrays["probe_impact_hist"], dtype=float)
         self.samples = int(meta["samples"])
         self._prev = ({k: np.array(arrays[f"probe_prev_{k}"]) for k in ("pid", "comp", "coll")}
                       if meta["has_prev"] else None)

@@ -124,6 +124,12 @@ def get_backend(device: str = "auto", threads: int | None = None) -> Backend:
     if device == "cpu":
         import numba
 
+        if not (os.environ.get("NUMBA_THREADING_LAYER") or os.environ.get("NUMBA_THREADING_LAYER_PRIORITY")):
+            # OpenMP wakes its threads for a parallel loop in ~3 us, TBB in ~20 us (2-vCPU
+            # VM, numba 0.68): a DEM step launches ~10 loops, and on the 3000-particle
+            # default case that is 53 vs 65-80 s per simulated second.  Must be set
+            # before the first parallel launch (set_num_threads starts the pool).
+            numba.config.THREADING_LAYER_PRIORITY = ["omp", "tbb", "workqueue"]
         n = threads or numba.config.NUMBA_NUM_THREADS
         numba.set_num_threads(int(n))
         # hand out prange iterations in chunks: particle work is very uneven (a dense

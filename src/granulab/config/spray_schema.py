@@ -63,9 +63,10 @@ class NozzleSpec(Strict):
 class DropletSpec(Strict):
     diameter: Positive = Field(..., description="droplet diameter (scaled: 004 eq (16)) [m]")
     density: Positive = Field(1000.0, description="droplet density (scaled: 004 eq (17)) [kg/m^3]")
-    rate: Positive = Field(..., description="droplets created per second [1/s]")
+    rate: Positive = Field(..., description="droplets created per second, per nozzle [1/s]")
     speed: Positive = Field(20.0, description="initial droplet speed at the nozzle [m/s]")
-    release_radius: Positive = Field(1e-3, description="radius of the release volume at the nozzle [m]")
+    release_radius: Positive = Field(1e-3, description="radius of the release sphere, centred this far ahead of the nozzle tip [m]")
+    spread_factor: Positive = Field(1.0, description="droplet footprint diameter / droplet diameter [-]")
 
 
 class SpraySection(Strict):
@@ -78,6 +79,11 @@ class SpraySection(Strict):
     liquid_density: Positive = Field(1000.0, description="liquid density [kg/m^3]")
     nozzles: list[NozzleSpec] = Field(default_factory=list, description="nozzle_zone / raycast / droplets")
     droplets: DropletSpec | None = Field(None, description="droplets model: the droplet phase")
+    deposit_every: int = Field(1, ge=1, le=10_000, description="DEM steps between deposition "
+                               "calls (each deposits the liquid of its interval)")
+    film_thickness: Positive = Field(60e-6, description="nozzle_zone / raycast: liquid film "
+                                     "thickness for the wetted area m / (rho_l h_f) [m] (000: h_m ~ 60 um)")
+    all_hits: bool = Field(False, description="raycast: count every particle a ray crosses as sprayed (mass to the first)")
 
     @model_validator(mode="after")
     def _model_inputs(self):

@@ -109,6 +109,15 @@ class CFDDEMCoupler:
                              int(self.settings.pressure_force), int(update_beta), st.drag_beta,
                              st.u_gas, st.f_ext, self.eps_p)
 
+    def gas_cells(self):
+        """(u (nx, ny, nz, 3) cell-centred gas velocity [m/s], grid origin (3,), spacing (3,)
+        [m]) of the last gas step, or None before the first (for the spray droplets)."""
+        if self._cell_fields is None:
+            return None
+        g = self.gas.grid
+        return (self._cell_fields[1].reshape(*g.shape, 3), np.asarray(g.origin, float),
+                np.asarray(g.spacing, float))
+
     def _cell_exchange(self):
         """(beta_c (ncell,) [kg/m^3/s], s_c (ncell, 3) [N/m^3]) from the particles."""
         st, xp = self.state, self.be.xp

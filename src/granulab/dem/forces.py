@@ -27,8 +27,21 @@ WK_V, WK_W, WK_P = 0, 3, 6
 WALL_KIN_WIDTH = 9
 # per-particle per-wall tallies: impacts, sum of impact normal speed, normal force now
 WT_IMPACTS, WT_IMPACT_SPEED, WT_FORCE = 0, 1, 2
-# per-particle collision tallies (particle-particle): count, sum impact normal speed
-CT_COUNT, CT_SPEED = 0, 1
+# per-particle collision tallies (particle-particle): count, sum impact normal speed, then
+# COLL_BINS counts of the impact normal speed in log bins (COLL_BINS_PER_DECADE per decade
+# from COLL_V_MIN; below it -> first bin, above the last edge -> last bin)
+CT_COUNT, CT_SPEED, CT_HIST = 0, 1, 2
+COLL_BINS, COLL_BINS_PER_DECADE, COLL_V_MIN = 12, 3, 1e-3  # 1 mm/s .. 10 m/s
+COLL_WIDTH = CT_HIST + COLL_BINS
+
+
+@physics
+def impact_speed_bin(v_n):
+    """Log bin (0 .. COLL_BINS - 1) of an impact normal speed v_n [m/s]."""
+    if v_n <= COLL_V_MIN:
+        return 0
+    b = int(COLL_BINS_PER_DECADE * math.log10(v_n / COLL_V_MIN))
+    return min(b, COLL_BINS - 1)
 
 
 @physics
@@ -70,7 +83,7 @@ def dem_force_body(i, x, v, w, radius, mass, inertia, mat, force, torque, f_ext,
 
     Shapes: x, v, w, force, torque, f_ext (N, 3); radius, mass, inertia (N,); mat (N,)
     int32; nbr_start (N+1,) int64; nbr_j (M,) int32; hist (M, H); touch (M,) int8;
-    coll (N, 2); pp (n_mat, n_mat, PAIR_WIDTH); models (3,) int32 [normal, tangential,
+    coll (N, COLL_WIDTH); pp (n_mat, n_mat, PAIR_WIDTH); models (3,) int32 [normal, tangential,
     rolling]; gravity (3,) [m/s^2]; wall_type (n_w,) int32; wall_params (n_w, P);
     wall_kin (n_w, 9); wall_mat (n_w,) int32; hist_w (N, n_w, H); touch_w (N, n_w) int8;
     wall_tally (N, n_w, 3); mesh: tri (T, 9) vertices, tri_wall (T,) int32 wall index,
@@ -135,8 +148,10 @@ def dem_force_body(i, x, v, w, radius, mass, inertia, mat, force, torque, f_ext,
         if touch[k] == 0:
             touch[k] = 1
             touch[mk] = 2
+            v_imp = max(-(vrx * nx + vry * ny + vrz * nz), 0.0)
             coll[i, 0] += 1.0
-            coll[i, 1] += max(-(vrx * nx + vry * ny + vrz * nz), 0.0)
+            coll[i, 1] += v_imp
+            coll[i, CT_HIST + impact_speed_bin(v_imp)] += 1.0
         else:
             touch[mk] = 1
         r0 = 0.0
@@ -420,8 +435,10 @@ def dem_gather_body(i, x, v, w, radius, inertia, mat, force, torque, nbr_start, 
             az = ri * w[i, 2] + radius[j] * w[j, 2]
             cx, cy, cz = cross(ax, ay, az, nx, ny, nz)
             vn = ((v[i, 0] - v[j, 0]) - cx) * nx + ((v[i, 1] - v[j, 1]) - cy) * ny + ((v[i, 2] - v[j, 2]) - cz) * nz
+            v_imp = max(-vn, 0.0)
             coll[i, 0] += 1.0
-            coll[i, 1] += max(-vn, 0.0)
+            coll[i, 1] += v_imp
+            coll[i, CT_HIST + impact_speed_bin(v_imp)] += 1.0
     force[i, 0] = fx
     force[i, 1] = fy
     force[i, 2] = fz

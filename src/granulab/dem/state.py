@@ -14,7 +14,8 @@ mass, inertia   (N,)         [kg], [kg m^2] (solid sphere: 2/5 m r^2)
 material        (N,) int32   material index into the pair table
 fixed           (N,) int8    1 = not integrated
 pid             (N,) int64   stable particle id (survives re-sorting and removal)
-coll            (N, 2)       particle-particle collisions: count, sum impact speed
+coll            (N, 14)      particle-particle collisions: count, sum impact speed [m/s],
+                             counts per impact-speed bin (dem.forces.COLL_BINS log bins)
 liquid          (N,)         liquid mass on the particle [kg] (spray issues)
 temperature     (N,)         [K] (heat transfer issue)
 residence       (N, 4)       spray-zone accumulators: time inside [s], exits, first entry,
@@ -38,6 +39,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..backend import Backend
+from .forces import COLL_WIDTH
 from .mesh_walls import MESH_SLOTS
 from .neighbors import NeighborList
 
@@ -62,7 +64,7 @@ class ParticleState:
             setattr(self, name, xp.zeros(n))
         for name, dt in FIELDS_INT.items():
             setattr(self, name, xp.zeros(n, dtype=dt))
-        self.coll = xp.zeros((n, 2))
+        self.coll = xp.zeros((n, COLL_WIDTH))
         self.residence = xp.zeros((n, 4))
         nw = max(n_walls, 1)
         self.hist_w = xp.zeros((n, nw, history_width))

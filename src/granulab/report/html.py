@@ -17,7 +17,9 @@ from typing import Any
 
 from ..io import atomic_write_text
 from ..results import Results
+from .analysis_tables import collision_rows, spray_zone_rows
 from .figures import FIGURES, FigureOut
+from .spray_figures import SPRAY_FIGURES
 
 log = logging.getLogger(__name__)
 
@@ -209,7 +211,7 @@ def make_figures(results: Results) -> list[FigureOut]:
     """Every report figure (a failing figure becomes a note; the error is logged)."""
     series = results.series_arrays("dem")
     out = []
-    for fn in FIGURES:
+    for fn in (*FIGURES, *SPRAY_FIGURES):
         try:
             out.append(fn(results, series))
         except Exception as err:  # one broken figure must not cost the whole report
@@ -233,6 +235,12 @@ def build_report_html(results: Results) -> str:
             ("report generated", now)]
     meta_html = "".join(f"<div><dt>{_e(k)}</dt><dd>{_e(v)}</dd></div>" for k, v in meta)
     toml = results.case_toml or ""
+    try:
+        data = results.analysis()
+    except Exception:  # noqa: BLE001 - the report still shows everything else
+        log.exception("analysis for the report failed")
+        data = {}
+    spray_rows, coll_rows = spray_zone_rows(data), collision_rows(data)
     body = [
         "<header>",
         f"<div class=\"kind\">granulab results · {_e(kind)}</div>",
@@ -241,6 +249,10 @@ def build_report_html(results: Results) -> str:
         f"<dl class=\"meta\">{meta_html}</dl>",
         "</header><main>",
         f"<section id=\"summary\"><h2>Results summary</h2>{_rows(_summary_rows(s))}</section>",
+        (f"<section id=\"spray_zone\"><h2>Spray zone (seed 004 table 4)</h2>{_rows(spray_rows)}</section>"
+         if spray_rows else ""),
+        (f"<section id=\"collisions\"><h2>Compartments and collisions</h2>{_rows(coll_rows)}</section>"
+         if coll_rows else ""),
         f"<section id=\"case\"><h2>Case</h2>{_rows(_case_rows(case, results.dir))}"
         f"<details><summary>Resolved case file (case.toml)</summary><pre>{_e(toml)}</pre>"
         "</details></section>",

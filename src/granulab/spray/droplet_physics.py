@@ -45,17 +45,6 @@ def droplet_mass(d_d, rho_d):
 
 
 @physics
-def droplet_footprint_area(d_d, spread_factor):
-    """Wetted area a droplet leaves on a particle [m^2]: ``a = pi (xi d_d)^2 / 4``.
-
-    ``xi`` = ``spread_factor`` [-] is the spread diameter over the droplet diameter;
-    ``xi = 1`` takes the droplet's cross-section (no spreading), the default here.
-    """
-    s = spread_factor * d_d
-    return 0.25 * math.pi * s * s
-
-
-@physics
 def droplet_reynolds(rho_g, slip, d_d, mu_g):
     """Droplet Reynolds number ``Re = rho_g |u_g - v| d_d / mu_g`` [-] (free stream,
     ``eps_g = 1``: droplets fly in the dilute spray jet and freeboard)."""
@@ -277,18 +266,3 @@ def wall_segment_entry(wtype, wp, w, ax, ay, az, bx, by, bz, r_d):
     if wall_delta_on_segment(wtype, wp, w, ax, ay, az, bx, by, bz, s_b, r_d) <= 0.0:
         return NO_HIT  # crossed the plane / surface outside the wall's extent
     return wall_entry_bisect(wtype, wp, w, ax, ay, az, bx, by, bz, 0.0, s_b, r_d)
-
-
-@physics
-def _wetted_fraction_after(phi, footprint_area, particle_radius):
-    """Wetted surface fraction after a footprint ``a`` [m^2] lands at a random place on a
-    particle of radius ``r`` [m] whose wetted fraction was ``phi`` [-]:
-
-        phi' = 1 - (1 - phi) exp(-a / (4 pi r^2))
-
-    ``phi = A_wet / A_tot`` (000 slide "particle collision in wet systems").  Private
-    copy of ``granulab.spray.liquid.wetted_fraction_after`` (to be deduplicated).
-    """
-    if footprint_area <= 0.0:
-        return phi
-    return 1.0 - (1.0 - phi) * math.exp(-footprint_area / (4.0 * math.pi * particle_radius * particle_radius))

@@ -73,17 +73,16 @@ import numpy as np
 from ..backend import Backend, kernel
 from ..dem.neighbors import cell_coords, cell_key_body
 from .droplet_physics import (
-    _wetted_fraction_after,
     buoyancy_factor,
     drag_relaxation_step,
     droplet_drag_beta,
-    droplet_footprint_area,
     droplet_mass,
     segment_box_exit,
     segment_sphere_entry,
     trilinear_cell_centred,
     wall_segment_entry,
 )
+from .liquid import droplet_footprint_area, wetted_fraction_after
 
 log = logging.getLogger(__name__)
 
@@ -225,7 +224,7 @@ def deposit_on_particles_body(q, particle, hits, m_d, footprint, radius, liquid,
 
     liquid (N,) [kg] += k m_d; spray (N, 3): [0] cumulative droplet mass received [kg],
     [1] droplet hits [-], [2] wetted fraction phi [-], updated once per hit with the
-    footprint area ``footprint`` [m^2] (:func:`_wetted_fraction_after`).
+    footprint area ``footprint`` [m^2] (:func:`wetted_fraction_after`).
     """
     i = particle[q]
     n = hits[q]
@@ -236,7 +235,7 @@ def deposit_on_particles_body(q, particle, hits, m_d, footprint, radius, liquid,
     phi = spray[i, 2]
     r = radius[i]
     for _ in range(n):
-        phi = _wetted_fraction_after(phi, footprint, r)
+        phi = wetted_fraction_after(phi, footprint, r)
     spray[i, 2] = phi
 
 

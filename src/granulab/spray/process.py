@@ -12,9 +12,13 @@ Deposition models (registry :data:`DEPOSITION_MODELS`, keyword ``spray.model``):
   zone in proportion to their cross-section, dm_i = M dt pi r_i^2 / sum_zone pi r_j^2
   (the spray-domain idea of Suzzi et al. 2012 / Fries et al. 2011 cited in 004 §1);
   with no particle in the zone the step's liquid is overspray;
-* ``nozzle_zone``, ``raycast``, ``droplets``: the models of seed 000, 003 §3.4, 004 §2.3.1.
+* ``nozzle_zone``: level-wise shadowing in the nozzle cone (000, :mod:`.nozzle_zone`);
+* ``raycast``: rays from a point nozzle, first particle hit (003 §3.4, :mod:`.raycast`);
+* ``droplets``: discrete droplets carried by the gas, deposited at contact (004 §2.3.1,
+  :mod:`.droplets`; one-way coupled).
 
-Ledger [kg]: sprayed = on particles + overspray (+ on walls + airborne for droplets).
+Ledger [kg]: sprayed = on particles + overspray; for droplets overspray = sprayed - on
+particles = on walls + airborne + lost (004 §3: the droplets that do not wet a particle).
 """
 from __future__ import annotations
 
@@ -60,29 +64,100 @@ def zone_from_spec(spec, case, key: str = "spray.zone") -> SprayZone:
 class SprayProcess:
     """Zone tracking + liquid deposition for one run (see module docstring)."""
 
-    def __init__(self, case, state, backend):
+    def __init__(self, case, state, backend, walls=None):
         sp = case.spray
         self.case = case
         self.spec = sp
         self.state = state
         self.be = backend
         self.model = sp.model
+        self.every = int(sp.deposit_every)
         self.zone = zone_from_spec(sp.zone, case)
         self.zone_volume = self.zone.volume()
         self.tracker = ZoneTracker(self.zone, state) if sp.track or sp.model == "zone" else None
         self.mass_flow = float(sp.mass_flow) if sp.model == "zone" else 0.0
         self.ledger = {"sprayed": 0.0, "on_particles": 0.0, "overspray": 0.0}
-        if sp.model in ("nozzle_zone", "raycast", "droplets"):
-            raise CaseError(f"spray model {sp.model!r} is not available in this build yet; "
-                            "available: none, zone", key="spray.model", file=case.source)
+        self.continuous = None
+        self.droplets: list = []
+        if sp.model in ("nozzle_zone", "raycast"):
+            self.continuous = self._continuous_model(sp)
+            self.mass_flow = sum(n.mass_flow for n in sp.nozzles)
+        elif sp.model == "droplets":
+            self.droplets = self._droplet_sprays(case, walls)
+            self.mass_flow = sum(d.rate * d.m_d for d in self.droplets)
+        self._pending_dt = 0.0
+        self._t_pending = 0.0
+
+    def _continuous_model(self, sp):
+        from .liquid import Nozzle
+        from .nozzle_zone import NozzleZoneSpray
+        from .raycast import RaycastSpray
+
+        nozzles = [Nozzle.from_spray_angle(n.position, n.direction, n.spray_angle, n.mass_flow,
+                                           n.length, levels=n.levels, rays=n.rays)
+                   for n in sp.nozzles]
+        kw = {"liquid_density": sp.liquid_density, "film_thickness": sp.film_thickness}
+        if sp.model == "raycast":
+            return RaycastSpray(nozzles, self.be, all_hits=sp.all_hits, **kw)
+        return NozzleZoneSpray(nozzles, self.be, **kw)
+
+    def _droplet_sprays(self, case, walls):
+        from .droplets import DropletSpray
+
+        d = case.spray.droplets
+        gas = case.gas
+        out = []
+        for k, n in enumerate(case.spray.nozzles):
+            axis = np.asarray(n.direction, float) / np.linalg.norm(n.direction)
+            centre = np.asarray(n.position, float) + d.release_radius * axis  # ahead of the tip
+            out.append(DropletSpray(
+                self.be, centre, n.direction, 0.5 * math.radians(n.spray_angle), d.speed,
+                d.rate, d.diameter, d.density, d.release_radius, case.domain.lo, case.domain.hi,
+                walls, gas_density=gas.density if gas is not None else 1.204,
+                gas_viscosity=gas.viscosity if gas is not None else 1.81e-5,
+                gravity=case.dem.gravity, seed=case.run.seed + 7919 * (k + 1),
+                spread_factor=d.spread_factor))
+        return out
 
     # ------------------------------------------------------------------ stepping
-    def after_step(self, t0: float, dt: float) -> None:
-        """After the DEM step from t0 to t0 + dt [s]: track, then deposit."""
+    def after_step(self, t0: float, dt: float, gas_cells=None) -> None:
+        """After the DEM step from t0 to t0 + dt [s]: track, then (every ``deposit_every``
+        steps, for the whole interval) deposit.  ``gas_cells``: (u (nx,ny,nz,3), lo, h) of
+        the gas for the droplets, or None."""
         if self.tracker is not None:
             self.tracker.step(t0, dt)
-        if self.mass_flow > 0.0:
-            self._deposit_zone(dt)
+        if self._pending_dt == 0.0:
+            self._t_pending = t0
+        self._pending_dt += dt
+        if self.every > 1 and not self._pending_dt >= self.every * dt * (1 - 1e-9):
+            return
+        h, t_start = self._pending_dt, self._t_pending
+        self._pending_dt = 0.0
+        st = self.state
+        if self.model == "zone" and self.mass_flow > 0.0:
+            self._deposit_zone(h)
+        elif self.continuous is not None:
+            step = self.continuous.deposit(st.x, st.radius, h, st.liquid, st.spray)
+            self.ledger["sprayed"] += step.sprayed
+            self.ledger["on_particles"] += step.deposited
+            self.ledger["overspray"] += step.passed
+        elif self.droplets:
+            u, lo, hh = gas_cells if gas_cells is not None else (None, None, None)
+            for d in self.droplets:
+                d.step(t_start, h, st.x, st.radius, st.pid, st.liquid, st.spray,
+                       u_cells=u, grid_lo=lo, grid_h=hh)
+            self._droplet_ledger()
+
+    def _droplet_ledger(self) -> None:
+        tot: dict[str, float] = {}
+        for d in self.droplets:
+            for k, v in d.ledger().items():
+                if k not in ("overspray_ratio", "residual"):
+                    tot[k] = tot.get(k, 0.0) + float(v)
+        self.ledger = {"sprayed": tot["sprayed"], "on_particles": tot["on_particles"],
+                       "on_walls": tot["on_walls"], "airborne": tot["airborne"],
+                       "lost": tot["lost"], "overspray": tot["sprayed"] - tot["on_particles"],
+                       "droplets_sprayed": tot["n_sprayed"], "droplets_airborne": tot["n_airborne"]}
 
     def _deposit_zone(self, dt: float) -> None:
         st, xp = self.state, self.be.xp
@@ -110,6 +185,18 @@ class SprayProcess:
         if self.tracker is None:
             return None
         return self.tracker.drain()
+
+    def drain_droplet_events(self) -> dict[str, np.ndarray] | None:
+        """Removed droplets since the last call (t_born, t_removed, fate, pid, wall, x;
+        ``nozzle`` index), or None without droplets."""
+        if not self.droplets:
+            return None
+        parts = []
+        for k, d in enumerate(self.droplets):
+            ev = d.drain_events()
+            ev["nozzle"] = np.full(len(ev["t_born"]), k, dtype=np.int32)
+            parts.append(ev)
+        return {key: np.concatenate([p[key] for p in parts]) for key in parts[0]}
 
     def stats(self) -> dict[str, float]:
         """Stats-row columns: particles, solid fraction (centres inside: sum V_p / V_zone),
@@ -147,18 +234,29 @@ class SprayProcess:
                 "mass_flow": self.mass_flow}
 
     # ------------------------------------------------------------------ restart
-    def state_dict(self) -> dict:
-        return {"ledger": dict(self.ledger),
+    def state_dict(self) -> tuple[dict[str, np.ndarray], dict]:
+        """(arrays, meta) for a checkpoint: ledger, pending interval, droplet phases."""
+        arrays: dict[str, np.ndarray] = {}
+        for k, d in enumerate(self.droplets):
+            for name, a in d.state_dict().items():
+                arrays[f"droplets{k}_{name}"] = np.asarray(a)
+        meta = {"ledger": dict(self.ledger), "pending": [self._pending_dt, self._t_pending],
                 "dropped": self.tracker.dropped if self.tracker is not None else 0}
+        return arrays, meta
 
-    def load_state_dict(self, d: dict) -> None:
-        self.ledger = {k: float(v) for k, v in d["ledger"].items()}
+    def load_state_dict(self, arrays: dict, meta: dict) -> None:
+        self.ledger = {k: float(v) for k, v in meta["ledger"].items()}
+        self._pending_dt, self._t_pending = (float(v) for v in meta["pending"])
         if self.tracker is not None:
-            self.tracker.dropped = int(d["dropped"])
+            self.tracker.dropped = int(meta["dropped"])
+        for k, d in enumerate(self.droplets):
+            pre = f"droplets{k}_"
+            d.load_state_dict({name[len(pre):]: a for name, a in arrays.items() if name.startswith(pre)})
 
 
-def build_spray(case, state, backend) -> SprayProcess | None:
-    """The run's :class:`SprayProcess`, or None when the case has no ``[spray]``."""
+def build_spray(case, state, backend, walls=None) -> SprayProcess | None:
+    """The run's :class:`SprayProcess`, or None when the case has no ``[spray]``;
+    ``walls``: the DEM :class:`~granulab.dem.walls.WallSet` (droplets deposit on them)."""
     if getattr(case, "spray", None) is None:
         return None
-    return SprayProcess(case, state, backend)
+    return SprayProcess(case, state, backend, walls)

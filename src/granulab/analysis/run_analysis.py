@@ -1,0 +1,182 @@
+"""``granulab analyze DIR``: the statistics of a finished (or running) results directory.
+
+Reads ``results.h5`` (the ``spray_passes`` and ``droplets`` event tables, the particle
+snapshots, the ``dem`` series, the compartment summary of the online probe) and returns
+one JSON-ready dict; :func:`write_analysis` stores it as ``analysis.json`` (atomic) and
+the report shows it.  Sections:
+
+* ``spray_zone``: seed 004 table 4 -- mean / max residence time per pass, re-circulation
+  and drying-zone time, mean solid volume fraction, mean / max crossing length, mean /
+  max particle velocity in the zone, Weibull (a, b) of the residence times (004 eq
+  (18)); plus the distributions (q0 of tau and l) for the figures;
+* ``accumulated``: the passive-scalar residence time of seed 002 (per snapshot: the
+  fraction of particles that never entered, mean and CoV of the accumulated time);
+* ``compartments``: counts, transfers per second and collision frequencies (002 §4.1.3);
+* ``collisions``: particle-particle collision rate per particle and per wall impacts;
+* ``droplets``: existence-time distribution and overspray ratio (004 Fig. 12);
+* ``velocity``: Gumbel fit of the particle speed (seed 000).
+"""
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from ..io import atomic_write_text
+from .fits import gumbel_fit, number_density, weibull_pdf
+from .residence import crossing_lengths, pass_statistics, residence_times
+
+ANALYSIS_FILE = "analysis.json"
+
+
+def _clean(obj):
+    """NaN/inf -> None and NumPy scalars/arrays -> Python, recursively (strict JSON)."""
+    if isinstance(obj, dict):
+        return {str(k): _clean(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_clean(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return _clean(obj.tolist())
+    if isinstance(obj, (np.floating, float)):
+        f = float(obj)
+        return f if math.isfinite(f) else None
+    if isinstance(obj, np.integer):
+        return int(obj)
+    return obj
+
+
+def _series_mean(series: dict, col: str, t_from: float) -> float:
+    if col not in series:
+        return math.nan
+    t, y = np.asarray(series["time"]), np.asarray(series[col], dtype=float)
+    sel = (t >= t_from) & np.isfinite(y)
+    return float(np.mean(y[sel])) if sel.any() else math.nan
+
+
+def _series_max(series: dict, col: str) -> float:
+    if col not in series:
+        return math.nan
+    y = np.asarray(series[col], dtype=float)
+    y = y[np.isfinite(y)]
+    return float(np.max(y)) if y.size else math.nan
+
+
+def spray_zone_statistics(passes: dict, series: dict, t0: float, t1: float,
+                          n_particles: int, bins: int = 30) -> dict:
+    """Seed 004 table 4 from the pass table and the stats series over [t0, t1] [s]."""
+    duration = max(t1 - t0, 1e-300)
+    out: dict = {"duration": duration}
+    if len(passes.get("pid", ())):
+        out.update(pass_statistics(passes, duration, max(n_particles, 1)))
+        tau, length = residence_times(passes), crossing_lengths(passes)
+        c, q = number_density(tau, bins=bins)
+        out["tau_distribution"] = {"centres": c, "q0": q}
+        c, q = number_density(length, bins=bins)
+        out["l_distribution"] = {"centres": c, "q0": q}
+        if math.isfinite(out.get("weibull_a", math.nan)):
+            out["weibull_curve"] = {"t": out["tau_distribution"]["centres"],
+                                    "pdf": weibull_pdf(np.asarray(out["tau_distribution"]["centres"]),
+                                                       out["weibull_a"], out["weibull_b"])}
+    else:
+        out["n_passes"] = 0
+    out["solid_fraction_mean"] = _series_mean(series, "spray_zone_solid_fraction", t0)
+    out["particles_in_zone_mean"] = _series_mean(series, "spray_zone_particles", t0)
+    out["velocity_mean"] = _series_mean(series, "spray_zone_mean_speed", t0)
+    out["velocity_max"] = _series_max(series, "spray_zone_max_speed")
+    return out
+
+
+def accumulated_statistics(times, zone_times: list) -> dict:
+    """Per snapshot: fraction never in the zone, mean [s], CoV [-] of accumulated time."""
+    never, mean, cov = [], [], []
+    for z in zone_times:
+        z = np.asarray(z, dtype=float)
+        if z.size == 0:
+            never.append(math.nan), mean.append(math.nan), cov.append(math.nan)
+            continue
+        m = float(z.mean())
+        never.append(float(np.mean(z == 0.0)))
+        mean.append(m)
+        cov.append(float(z.std() / m) if m > 0 else math.nan)
+    return {"times": list(map(float, times)), "fraction_never_entered": never,
+            "mean": mean, "cov": cov}
+
+
+def droplet_statistics(events: dict, bins: int = 30) -> dict:
+    """Existence times t_removed - t_born of removed droplets and their fates (004 Fig. 12)."""
+    t = np.asarray(events["t_removed"], float) - np.asarray(events["t_born"], float)
+    fate = np.asarray(events["fate"])
+    out = {"removed": int(t.size), "on_particles": int(np.sum(fate == 0)),
+           "on_walls": int(np.sum(fate == 1)), "lost": int(np.sum(fate == 2))}
+    if t.size:
+        out["existence_time_mean"] = float(t.mean())
+        srt = np.sort(t)
+        out["existence_time_cdf"] = {"t": srt[:: max(1, srt.size // 200)],
+                                     "Q0": (np.arange(srt.size)[:: max(1, srt.size // 200)] + 1) / srt.size}
+        out["existence_time_on_particles_mean"] = float(t[fate == 0].mean()) if np.any(fate == 0) else math.nan
+    return out
+
+
+def analyze(results_dir: str | Path) -> dict:
+    """All sections (module docstring) for one results directory."""
+    from ..results import Results
+
+    res = Results(results_dir)
+    out: dict = {"results": str(Path(results_dir).resolve())}
+    if not res.has_hdf5:
+        out["note"] = "no results.h5 (output.hdf5 = false): nothing to analyse"
+        return out
+    series = res.series_arrays("dem")
+    times = np.asarray(series.get("time", np.zeros(0)))
+    t0 = float(times[0]) if times.size else 0.0
+    t1 = float(times[-1]) if times.size else 0.0
+    n_particles = int(series["particles"][-1]) if "particles" in series and len(series["particles"]) else 0
+    events = res.events_names()
+    if "spray_passes" in events or "spray_zone_particles" in series:
+        passes = res.events("spray_passes") if "spray_passes" in events else {}
+        out["spray_zone"] = spray_zone_statistics(passes, series, t0, t1, n_particles)
+        out["spray_zone"]["zone"] = res.attr_json("spray_zone")
+    if res.has_snapshots("particles"):
+        snaps = [res.particles(k) for k in range(len(res.times("particles")))]
+        if snaps and "residence" in snaps[0]:
+            out["accumulated"] = accumulated_statistics(
+                res.times("particles"), [s["residence"][:, 0] for s in snaps])
+        t_from = res.default_t_from("particles")
+        sel = [s for s, t in zip(snaps, res.times("particles")) if t >= t_from - 1e-12]
+        speeds = np.concatenate([np.linalg.norm(s["v"], axis=1) for s in sel]) if sel else np.zeros(0)
+        if speeds.size >= 10 and np.ptp(speeds) > 0:
+            fit = gumbel_fit(speeds)
+            out["velocity"] = {"samples": int(speeds.size), "mean": float(speeds.mean()),
+                               "gumbel": fit._asdict(), "t_from": t_from}
+    comp = res.attr_json("compartment_summary")
+    if comp is not None:
+        out["compartments"] = comp
+    if "collisions" in series and times.size >= 2 and n_particles:
+        coll = np.asarray(series["collisions"], float)
+        dt_total = t1 - t0
+        out["collisions"] = {
+            "pp_collisions": float((coll[-1] - coll[0]) / 2.0),
+            "pp_rate_per_particle": float((coll[-1] - coll[0]) / (n_particles * dt_total)) if dt_total > 0 else math.nan,
+            "wall_impacts": {k[len("wall_impacts["):-1]: float(series[k][-1] - series[k][0])
+                             for k in series if k.startswith("wall_impacts[")},
+        }
+    if "droplets" in events:
+        out["droplets"] = droplet_statistics(res.events("droplets"))
+        if "liquid_sprayed" in series:
+            sprayed, on_p = float(series["liquid_sprayed"][-1]), float(series["liquid_on_particles"][-1])
+            out["droplets"]["overspray_ratio"] = 1.0 - on_p / sprayed if sprayed > 0 else math.nan
+    for k in ("liquid_sprayed", "liquid_on_particles", "liquid_overspray", "liquid_on_walls",
+              "liquid_airborne", "liquid_lost"):
+        if k in series and len(series[k]):
+            out.setdefault("liquid", {})[k[len("liquid_"):]] = float(series[k][-1])
+    return _clean(out)
+
+
+def write_analysis(results_dir: str | Path) -> tuple[Path, dict]:
+    """Run :func:`analyze` and write ``analysis.json`` atomically; returns (path, dict)."""
+    data = analyze(results_dir)
+    path = Path(results_dir) / ANALYSIS_FILE
+    atomic_write_text(path, json.dumps(data, indent=1, allow_nan=False))
+    return path, data

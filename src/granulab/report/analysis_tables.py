@@ -1,0 +1,92 @@
+"""Rows of the report's statistics tables, from the dict of
+:func:`granulab.analysis.run_analysis.analyze` (also printed by ``granulab analyze``)."""
+from __future__ import annotations
+
+import math
+
+
+def _f(x, unit: str = "", digits: int = 4, scale: float = 1.0) -> str:
+    if x is None or (isinstance(x, float) and not math.isfinite(x)):
+        return "—"
+    return f"{float(x) * scale:.{digits}g} {unit}".strip()
+
+
+def spray_zone_rows(data: dict) -> list[tuple[str, str]]:
+    """Seed 004 table 4 quantities of the spray zone."""
+    z = data.get("spray_zone")
+    if not z:
+        return []
+    zone = z.get("zone") or {}
+    rows = [("spray zone", f"{zone.get('mode', '?')} section, volume "
+                           f"{_f(zone.get('volume'), 'L', scale=1e3)}, length {_f(zone.get('length'), 'mm', scale=1e3)}"),
+            ("observed time", _f(z.get("duration"), "s")),
+            ("completed passes", str(z.get("n_passes", 0)))]
+    if z.get("n_passes"):
+        rows += [
+            ("mean residence time per pass τ_α", _f(z.get("tau_alpha_mean"), "s")),
+            ("max residence time τ_α,max", _f(z.get("tau_alpha_max"), "s")),
+            ("re-circulation time (N_p / pass rate)", _f(z.get("recirculation_time_from_rate"), "s")),
+            ("mean time between entries (observed)", _f(z.get("recirculation_time_mean"), "s")),
+            ("mean drying-zone time τ_1−α (N_p / rate − τ_α)", _f(z.get("drying_time_from_rate"), "s")),
+            ("passes per particle per second", _f(z.get("passes_per_particle_per_second"), "1/s")),
+            ("fraction of particles in the zone (τ_α rate / N_p)", _f(z.get("spray_zone_fraction"))),
+            ("mean crossing length l_α", _f(z.get("l_alpha_mean"), "mm", scale=1e3)),
+            ("max crossing length l_α,max", _f(z.get("l_alpha_max"), "mm", scale=1e3)),
+            ("Weibull a (scale), b (shape) of τ_α (004 eq (18))",
+             f"{_f(z.get('weibull_a'), 's')}, {_f(z.get('weibull_b'))}"),
+        ]
+    rows += [
+        ("mean solid volume fraction in the zone", _f(z.get("solid_fraction_mean"))),
+        ("mean particles in the zone", _f(z.get("particles_in_zone_mean"))),
+        ("mean particle velocity in the zone v̄_α", _f(z.get("velocity_mean"), "m/s")),
+        ("max particle velocity in the zone v_α,max", _f(z.get("velocity_max"), "m/s")),
+    ]
+    acc = data.get("accumulated")
+    if acc and acc.get("times"):
+        rows.append(("never in the zone at the end (passive scalar, 002)",
+                     _f(acc["fraction_never_entered"][-1] if acc["fraction_never_entered"] else None)))
+        rows.append(("mean accumulated zone time at the end", _f(acc["mean"][-1], "s")))
+    liq = data.get("liquid")
+    if liq:
+        rows.append(("liquid sprayed / on particles / overspray",
+                     f"{_f(liq.get('sprayed'), 'g', scale=1e3)} / {_f(liq.get('on_particles'), 'g', scale=1e3)} / "
+                     f"{_f(liq.get('overspray'), 'g', scale=1e3)}"))
+    return rows
+
+
+def collision_rows(data: dict) -> list[tuple[str, str]]:
+    """Compartments (counts, speeds, collision frequency 002 §4.1.3, transfers) and
+    collision rates."""
+    rows = []
+    comp = data.get("compartments")
+    if comp:
+        names = comp["names"]
+        tr = comp["transfers_per_s"]
+        for i, n in enumerate(names):
+            c = comp["compartments"][n]
+            if not c.get("mean_particles"):
+                continue
+            out = ", ".join(f"→ {names[j]} {tr[i][j]:.4g}/s" for j in range(len(names)) if j != i and tr[i][j])
+            rows.append((f"compartment {n}",
+                         f"{_f(c['mean_particles'])} particles, mean speed {_f(c['mean_speed'], 'm/s')}, "
+                         f"collisions {_f(c['collisions'])}, frequency {_f(c['collision_frequency'], '1/s')}"
+                         + (f"; transfers {out}" if out else "")))
+    col = data.get("collisions")
+    if col:
+        rows.append(("particle–particle collisions (run)", _f(col.get("pp_collisions"))))
+        rows.append(("collisions per particle per second", _f(col.get("pp_rate_per_particle"), "1/s")))
+        walls = {k: v for k, v in (col.get("wall_impacts") or {}).items() if v}
+        if walls:
+            rows.append(("wall impacts (run)", ", ".join(f"{k} {v:.0f}" for k, v in walls.items())))
+    dr = data.get("droplets")
+    if dr:
+        rows.append(("droplets removed: on particles / walls / lost",
+                     f"{dr.get('on_particles')} / {dr.get('on_walls')} / {dr.get('lost')}"))
+        rows.append(("overspray ratio (004 §3)", _f(dr.get("overspray_ratio"))))
+        rows.append(("mean droplet existence time", _f(dr.get("existence_time_mean"), "s")))
+    vel = data.get("velocity")
+    if vel:
+        g = vel["gumbel"]
+        rows.append(("particle speed: mean, Gumbel μ, β (000)",
+                     f"{_f(vel['mean'], 'm/s')}, {_f(g['mu'], 'm/s')}, {_f(g['beta'], 'm/s')}"))
+    return rows

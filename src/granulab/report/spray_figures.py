@@ -1,0 +1,122 @@
+"""Report figures of the spray zone and the compartments (issue 6), drawn from
+:meth:`granulab.Results.analysis`."""
+from __future__ import annotations
+
+import numpy as np
+
+from .figures import _COLOURS, FigureOut, _figure, render_png
+
+
+def _analysis(results) -> dict:
+    try:
+        return results.analysis()
+    except Exception:  # noqa: BLE001 - figures fall back to a note
+        return {}
+
+
+def fig_spray_rtd(results, series: dict) -> FigureOut:
+    """Spray-zone residence time distribution with its Weibull fit, and crossing lengths."""
+    out = FigureOut("spray_rtd", "Spray-zone residence times and crossing lengths",
+                    "Number density q0 of the residence time per pass τ_α with the Weibull fit "
+                    "(004 eq (18), maximum likelihood) and of the crossing length l_α = |x_out − x_in| "
+                    "(004 Figs 9-10). Entry and exit are located exactly on each DEM step's path.")
+    z = _analysis(results).get("spray_zone") or {}
+    if not z.get("n_passes"):
+        out.note = ("No completed spray-zone pass yet (no [spray] zone in the case, or no particle "
+                    "crossed it in the simulated time).")
+        return out
+    fig, axes = _figure(3.0, ncols=2)
+    a0, a1 = axes[0]
+    tau = z["tau_distribution"]
+    w = np.diff(tau["centres"]).mean() if len(tau["centres"]) > 1 else 1.0
+    a0.bar(np.asarray(tau["centres"]) * 1e3, np.asarray(tau["q0"]) / 1e3, width=w * 1e3 * 0.9,
+           color=_COLOURS[0], alpha=0.8, label=f"{z['n_passes']} passes")
+    if "weibull_curve" in z:
+        wc = z["weibull_curve"]
+        a0.plot(np.asarray(wc["t"]) * 1e3, np.asarray(wc["pdf"]) / 1e3, color=_COLOURS[1], lw=1.6,
+                label=f"Weibull a = {z['weibull_a']:.3g} s, b = {z['weibull_b']:.3g}")
+    a0.set_xlabel("residence time per pass τ_α [ms]")
+    a0.set_ylabel("q0 [1/ms]")
+    a0.set_title(f"mean τ_α = {z['tau_alpha_mean'] * 1e3:.3g} ms")
+    a0.legend(frameon=False, fontsize=8)
+    ld = z["l_distribution"]
+    wl = np.diff(ld["centres"]).mean() if len(ld["centres"]) > 1 else 1.0
+    a1.bar(np.asarray(ld["centres"]) * 1e3, np.asarray(ld["q0"]) / 1e3, width=wl * 1e3 * 0.9,
+           color=_COLOURS[2], alpha=0.8)
+    a1.set_xlabel("crossing length l_α [mm]")
+    a1.set_ylabel("q0 [1/mm]")
+    a1.set_title(f"mean l_α = {z['l_alpha_mean'] * 1e3:.3g} mm")
+    out.png = render_png(fig)
+    return out
+
+
+def fig_accumulated_residence(results, series: dict) -> FigureOut:
+    """Accumulated spray-zone time per particle over the run (passive scalar, seed 002)."""
+    out = FigureOut("accumulated_residence", "Accumulated spray-zone time",
+                    "Each particle's total time in the spray zone so far (the passive scalar of "
+                    "002 §3.2.5, Figs 4.11-4.12): mean and coefficient of variation over the "
+                    "particles, and the fraction of particles that never entered the zone.")
+    acc = _analysis(results).get("accumulated") or {}
+    if not acc.get("times"):
+        out.note = "No spray zone in the case (no accumulated residence times in the snapshots)."
+        return out
+    t = np.asarray(acc["times"])
+    f = lambda k: np.array([np.nan if v is None else v for v in acc[k]], dtype=float)  # noqa: E731
+    fig, axes = _figure(3.0, ncols=2)
+    a0, a1 = axes[0]
+    a0.plot(t, f("mean") * 1e3, "-", color=_COLOURS[0], lw=1.5, label="mean")
+    a0.set_xlabel("time [s]")
+    a0.set_ylabel("accumulated zone time [ms]")
+    a0b = a0.twinx()
+    a0b.plot(t, f("cov"), "--", color=_COLOURS[1], lw=1.2, label="CoV")
+    a0b.set_ylabel("coefficient of variation [-]")
+    a0.set_title("Mean (solid) and CoV (dashed)")
+    a1.plot(t, f("fraction_never_entered"), "-", color=_COLOURS[3], lw=1.5)
+    a1.set_ylim(-0.02, 1.02)
+    a1.set_xlabel("time [s]")
+    a1.set_ylabel("fraction never in the zone [-]")
+    a1.set_title("Particles not yet sprayed")
+    out.png = render_png(fig)
+    return out
+
+
+def fig_compartments(results, series: dict) -> FigureOut:
+    """Compartment particle transfers and collision frequencies (seed 002 §4.1.3, Fig. 4.9)."""
+    out = FigureOut("compartments", "Compartments: transfers and collision frequency",
+                    "Particles moving between compartments per second (sampled every "
+                    "analysis.sample_interval) and the collision frequency f = collisions / "
+                    "(N_c² Δt) of each compartment (002 §4.1.3).")
+    comp = _analysis(results).get("compartments")
+    if not comp:
+        out.note = "No compartments (the apparatus defines none and [analysis] names none)."
+        return out
+    names = comp["names"]
+    occupied = [k for k, n in enumerate(names) if (comp["compartments"][n].get("mean_particles") or 0) > 0]
+    if not occupied:
+        out.note = "No particle sampled in any compartment yet."
+        return out
+    tr = np.asarray(comp["transfers_per_s"], dtype=float)
+    fig, axes = _figure(3.0, ncols=2)
+    a0, a1 = axes[0]
+    labels, vals = [], []
+    for i in range(len(names)):
+        for j in range(len(names)):
+            if i != j and tr[i, j] > 0:
+                labels.append(f"{names[i]}→{names[j]}")
+                vals.append(tr[i, j])
+    if vals:
+        a0.barh(labels, vals, color=_COLOURS[0])
+    else:
+        a0.text(0.5, 0.5, "no transfers", ha="center", va="center", transform=a0.transAxes)
+    a0.set_xlabel("particles per second [1/s]")
+    a0.set_title("Transfers between compartments")
+    fk = [comp["compartments"][names[k]].get("collision_frequency") for k in occupied]
+    a1.bar([names[k] for k in occupied], [np.nan if v is None else v for v in fk], color=_COLOURS[2])
+    a1.set_ylabel("collision frequency [1/s]")
+    a1.set_yscale("log")
+    a1.set_title("Collision frequency (002 §4.1.3)")
+    out.png = render_png(fig)
+    return out
+
+
+SPRAY_FIGURES = (fig_spray_rtd, fig_accumulated_residence, fig_compartments)
