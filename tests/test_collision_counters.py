@@ -58,3 +58,31 @@ def test_impact_speed_bins_are_log_spaced():
         mid = np.sqrt(edges[k] * edges[k + 1])
         assert impact_speed_bin(mid) == k
     assert impact_speed_bin(0.0) == 0 and impact_speed_bin(1e3) == COLL_BINS - 1
+
+
+def test_contact_probe_gives_hertz_forces_by_partner_type_and_partner_counts():
+    # A rests on a plane wall with overlap d_w and touches B with overlap d_p, all at
+    # rest (no damping, no tangential force): |F_n| = 4/3 E* sqrt(R*) delta^1.5 (Hertz;
+    # R* = r/2 for the pair, r for the wall).  Partners: A has 2 (B, wall), B has 1.
+    from dem_setup import e_star
+    from granulab.analysis.probes import ContactProbe
+    from granulab.geometry.primitives import Plane
+
+    r, d_w, d_p = 1e-3, 2e-6, 3e-6
+    xa = [0.0, 0.0, r - d_w]
+    xb = [0.0, 0.0, xa[2] + 2 * r - d_p]
+    model, st, solver = make_system([xa, xb], r, walls=[Plane([0, 0, 0], [0, 0, 1])], domain=0.01)
+    solver.initialize(st, 1e-7)
+    probe = ContactProbe(list(model.walls.names), [False], every=1, dt=1e-7)
+    probe.sample(st, solver.be)
+    probe.sample(st, solver.be)
+    s = probe.summary()
+    E = e_star()
+    pp, pw = s["partner_types"]["particle-particle"], s["partner_types"]["particle-wall"]
+    assert pp["mean_contacts"] == 1.0 and pw["mean_contacts"] == 1.0
+    assert pp["mean_normal_force"] == pytest.approx(4 / 3 * E * np.sqrt(r / 2) * d_p ** 1.5, rel=1e-6)
+    # float32 wall tallies: 1e-6
+    assert pw["mean_normal_force"] == pytest.approx(4 / 3 * E * np.sqrt(r) * d_w ** 1.5, rel=1e-6)
+    assert pp["mean_tangential_force"] == 0.0
+    assert s["mean_partners"] == pytest.approx(1.5)
+    assert s["partners_distribution"][1] == pytest.approx(0.5) and s["partners_distribution"][2] == pytest.approx(0.5)

@@ -83,12 +83,12 @@ class Simulation:
                 self.gas, self.solver, self.state,
                 CouplingSettings(c.drag, c.void_fraction, c.substeps, c.eps_min,
                                  c.pressure_force, c.mean_diameter), self.dt)
-        from .analysis.probes import CompartmentProbe, resolve_compartments
+        from .analysis.probes import build_probes
         from .spray import build_spray
 
         self.spray = build_spray(case, self.state, self.backend, self.model.walls)
-        self.probe = CompartmentProbe(resolve_compartments(case),
-                                      round(case.analysis.sample_interval / self.dt), self.dt)
+        self.probes = build_probes(case, self.model.walls, self.spray, self.dt)
+        self.probe = self.probes.get("compartment")
         self._fluid = None
         if self.state.n:
             self.flow.next_pid = self.state.n
@@ -240,8 +240,8 @@ class Simulation:
         host = {n: self.backend.to_host(getattr(st, n)) for n in names}
         self._drain_spray()
         if self._store is not None:
-            if self.probe:
-                self._store.attrs["compartment_summary"] = json.dumps(self.probe.summary())
+            for name, probe in self.probes.items():
+                self._store.attrs[f"{name}_summary"] = json.dumps(probe.summary())
             if self.spray is not None:
                 self._store.attrs["spray_zone"] = json.dumps(self.spray.describe())
             self._store.write_snapshot("particles", st.time, host)
@@ -289,8 +289,8 @@ class Simulation:
         if self.spray is not None:
             spray_arrays, meta["spray"] = self.spray.state_dict()
             arrays.update(spray_arrays)
-        if self.probe:
-            probe_arrays, meta["probe"] = self.probe.state_dict()
+        for name, probe in self.probes.items():
+            probe_arrays, meta[f"probe_{name}"] = probe.state_dict()
             arrays.update(probe_arrays)
         return save_checkpoint(self.out_dir, st.step_count, st.time, arrays, meta,
                                keep=self.case.run.checkpoints_kept)
@@ -308,8 +308,8 @@ class Simulation:
             self.coupler.load_state_dict(ck.arrays, ck.meta["coupling"])
         if self.spray is not None:
             self.spray.load_state_dict(ck.arrays, ck.meta["spray"])
-        if self.probe:
-            self.probe.load_state_dict(ck.arrays, ck.meta["probe"])
+        for name, probe in self.probes.items():
+            probe.load_state_dict(ck.arrays, ck.meta[f"probe_{name}"])
         self.solver.forces_ready = True  # forces of the last step are in the state
 
     # ------------------------------------------------------------------ run
@@ -340,7 +340,9 @@ class Simulation:
                     self.coupler.start()
                 self._write_output()
                 self.checkpoint()
-            coupler, spray, probe = self.coupler, self.spray, self.probe
+            coupler, spray = self.coupler, self.spray
+            probes = list(self.probes.values())
+            every = probes[0].every if probes else 0
             while st.step_count < n_end:
                 if coupler is not None and coupler.due(st.step_count):
                     coupler.exchange(st.step_count)
@@ -354,8 +356,9 @@ class Simulation:
                         self._drain_spray()
                 if self.flow:
                     self.flow.apply(st, k, st.time, dt)
-                if probe and k % probe.every == 0:
-                    probe.sample(st, self.backend)
+                if every and k % every == 0:
+                    for probe in probes:
+                        probe.sample(st, self.backend)
                 if k % self.n_output == 0:
                     self._write_output()
                 if k % self.n_checkpoint == 0:

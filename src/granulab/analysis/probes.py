@@ -24,7 +24,8 @@ import math
 
 import numpy as np
 
-from ..dem.forces import COLL_BINS, COLL_BINS_PER_DECADE, COLL_V_MIN, CT_COUNT, CT_HIST
+from ..dem.forces import (COLL_BINS, COLL_BINS_PER_DECADE, COLL_V_MIN, CT_COUNT, CT_HIST, CT_NOW,
+                          WT_FORCE, WT_IMPACT_SPEED, WT_IMPACTS, WT_TFORCE)
 from ..errors import CaseError
 
 
@@ -69,10 +70,30 @@ def resolve_compartments(case) -> list[tuple[str, object]]:
     return []
 
 
+def build_probes(case, walls, spray, dt: float) -> dict:
+    """The run's probes, by name, all sampled every ``analysis.sample_interval``:
+    ``compartment`` (when there are compartments), ``spray_zone`` (the zone as a
+    one-compartment probe: fraction of particles inside, their speed and spin, collision
+    frequency and impact speeds inside, seed 000), ``contact`` (always)."""
+    every = round(case.analysis.sample_interval / dt)
+    probes: dict = {}
+    comps = resolve_compartments(case)
+    if comps:
+        probes["compartment"] = CompartmentProbe(comps, every, dt, key="probe")
+    if spray is not None and spray.tracker is not None:
+        probes["spray_zone"] = CompartmentProbe([("spray_zone", spray.zone)], every, dt, key="zoneprobe")
+    kin = np.asarray(walls.kin) if len(walls) else np.zeros((0, 9))
+    probes["contact"] = ContactProbe(list(walls.names), [bool(np.any(r[0:6] != 0.0)) for r in kin],
+                                     every, dt)
+    return probes
+
+
 class CompartmentProbe:
     """Samples compartment membership every ``every`` DEM steps (see module docstring)."""
 
-    def __init__(self, compartments: list[tuple[str, object]], every: int, dt: float):
+    def __init__(self, compartments: list[tuple[str, object]], every: int, dt: float,
+                 key: str = "probe"):
+        self.key = key
         self.names = [n for n, _ in compartments]
         self.regions = [r for _, r in compartments]
         self.every = max(1, int(every))
@@ -82,6 +103,7 @@ class CompartmentProbe:
         self.particle_time = np.zeros(K + 1)
         self.collisions = np.zeros(K + 1)
         self.speed_sum = np.zeros(K + 1)
+        self.omega_sum = np.zeros(K + 1)
         self.impact_hist = np.zeros((K + 1, COLL_BINS))
         self.samples = 0
         self._prev: dict[str, np.ndarray] | None = None  # pid-sorted: pid, comp, coll
@@ -114,6 +136,9 @@ class CompartmentProbe:
         K1 = len(self.names) + 1
         self.particle_time += np.bincount(comp, minlength=K1) * self.interval
         self.speed_sum += np.bincount(comp, weights=speed, minlength=K1)
+        if hasattr(state, "w"):
+            omega = np.linalg.norm(to_host(state.w)[order], axis=1)
+            self.omega_sum += np.bincount(comp, weights=omega, minlength=K1)
         prev = self._prev
         if prev is not None:
             pos = np.searchsorted(prev["pid"], pid)
@@ -153,6 +178,8 @@ class CompartmentProbe:
             out["compartments"][n] = {
                 "mean_particles": mean_n,
                 "mean_speed": float(self.speed_sum[k] * self.interval / pt) if pt > 0 else math.nan,
+                "mean_angular_speed": float(self.omega_sum[k] * self.interval / pt) if pt > 0 else math.nan,
+                "fraction_of_particles": float(pt / self.particle_time.sum()) if self.particle_time.sum() > 0 else math.nan,
                 "collisions": float(self.collisions[k]),
                 "collision_frequency": float(self.collisions[k] / (mean_n ** 2 * T)) if mean_n > 0 else math.nan,
                 "impact_speed_counts": self.impact_hist[k].tolist(),
@@ -161,19 +188,110 @@ class CompartmentProbe:
 
     # ------------------------------------------------------------------ restart
     def state_dict(self) -> tuple[dict[str, np.ndarray], dict]:
-        arrays = {"probe_transfers": self.transfers, "probe_particle_time": self.particle_time,
-                  "probe_collisions": self.collisions, "probe_speed_sum": self.speed_sum,
-                  "probe_impact_hist": self.impact_hist}
+        a = {"transfers": self.transfers, "particle_time": self.particle_time,
+             "collisions": self.collisions, "speed_sum": self.speed_sum,
+             "impact_hist": self.impact_hist, "omega_sum": self.omega_sum}
         if self._prev is not None:
-            arrays.update({f"probe_prev_{k}": v for k, v in self._prev.items()})
-        return arrays, {"samples": self.samples, "has_prev": self._prev is not None}
+            a.update({f"prev_{k}": v for k, v in self._prev.items()})
+        return ({f"{self.key}_{k}": v for k, v in a.items()},
+                {"samples": self.samples, "has_prev": self._prev is not None})
 
     def load_state_dict(self, arrays: dict, meta: dict) -> None:
-        self.transfers = np.array(arrays["probe_transfers"], dtype=np.int64)
-        self.particle_time = np.array(arrays["probe_particle_time"], dtype=float)
-        self.collisions = np.array(arrays["probe_collisions"], dtype=float)
-        self.speed_sum = np.array(arrays["probe_speed_sum"], dtype=float)
-        self.impact_hist = np.array(arrays["probe_impact_hist"], dtype=float)
+        g = lambda k: np.array(arrays[f"{self.key}_{k}"])  # noqa: E731
+        self.transfers = g("transfers").astype(np.int64)
+        self.particle_time = g("particle_time").astype(float)
+        self.collisions = g("collisions").astype(float)
+        self.speed_sum = g("speed_sum").astype(float)
+        self.impact_hist = g("impact_hist").astype(float)
+        self.omega_sum = g("omega_sum").astype(float)
         self.samples = int(meta["samples"])
-        self._prev = ({k: np.array(arrays[f"probe_prev_{k}"]) for k in ("pid", "comp", "coll")}
+        self._prev = ({k: g(f"prev_{k}") for k in ("pid", "comp", "coll")}
                       if meta["has_prev"] else None)
+
+
+class ContactProbe:
+    """Contact statistics by partner type, sampled with the compartment probe (seed 001
+    tables 5-6, Fig. 8): at every sample the contacts of that instant -- particle-particle
+    pairs (each once, from the owner's tally), particle-wall and particle-rotor (a moving
+    wall) contacts -- with their normal and tangential force magnitudes, and each
+    particle's number of simultaneous contact partners.  Mean impact (contact) velocities
+    and contact rates come from the run's cumulative impact counters."""
+
+    MAX_PARTNERS = 16
+
+    def __init__(self, wall_names: list[str], wall_moving: list[bool], every: int, dt: float):
+        self.wall_type = np.array([2 if m else 1 for m in wall_moving], dtype=np.int64)  # 1 wall, 2 rotor
+        self.every = max(1, int(every))
+        self.sums = np.zeros((3, 3))  # partner type x (contacts, sum |F_n|, sum |F_t|)
+        self.partners = np.zeros(self.MAX_PARTNERS + 1)
+        self.samples = 0
+        self.last = None  # cumulative impact counters at the latest sample
+
+    def sample(self, state, backend) -> None:
+        h = backend.to_host
+        if state.n == 0:
+            return
+        coll = h(state.coll)
+        self.sums[0] += [coll[:, CT_NOW].sum(), coll[:, CT_NOW + 1].sum(), coll[:, CT_NOW + 2].sum()]
+        nw = len(self.wall_type)
+        per_particle = np.zeros(state.n)
+        if nw:
+            tally = h(state.wall_tally)[:, :nw].astype(np.float64)
+            touching = tally[:, :, WT_FORCE] > 0.0
+            for t in (1, 2):
+                sel = self.wall_type == t
+                if sel.any():
+                    self.sums[t] += [touching[:, sel].sum(), tally[:, sel, WT_FORCE].sum(),
+                                     tally[:, sel, WT_TFORCE].sum()]
+            per_particle += touching.sum(axis=1)
+        touch, start = h(state.contacts.touch), h(state.contacts.start)
+        if touch.size and start.size == state.n + 1:
+            flagged = np.concatenate([[0], np.cumsum(touch != 0)])
+            per_particle += flagged[start[1:]] - flagged[start[:-1]]
+        self.partners += np.bincount(np.minimum(per_particle.astype(np.int64), self.MAX_PARTNERS),
+                                     minlength=self.MAX_PARTNERS + 1)
+        impacts = {"pp": (float(coll[:, CT_COUNT].sum()), float(coll[:, 1].sum()))}
+        if nw:
+            for t, name in ((1, "wall"), (2, "rotor")):
+                sel = self.wall_type == t
+                impacts[name] = (float(tally[:, sel, WT_IMPACTS].sum()), float(tally[:, sel, WT_IMPACT_SPEED].sum()))
+        self.last = {"impacts": impacts, "particles": int(state.n), "time": float(state.time)}
+        self.samples += 1
+
+    def summary(self) -> dict:
+        """Per partner type (P-P, P-W, P-R): mean contacts at an instant, mean |F_n| and
+        |F_t| per contact [N], their ratio, mean impact velocity [m/s] and impacts per
+        particle per second; the distribution of simultaneous contact partners."""
+        out = {"samples": self.samples, "partner_types": {}}
+        names = ("particle-particle", "particle-wall", "particle-rotor")
+        keys = ("pp", "wall", "rotor")
+        for t in range(3):
+            n, fn, ft = self.sums[t]
+            d = {"mean_contacts": n / self.samples if self.samples else math.nan,
+                 "mean_normal_force": fn / n if n else math.nan,
+                 "mean_tangential_force": ft / n if n else math.nan}
+            d["normal_to_tangential"] = d["mean_normal_force"] / d["mean_tangential_force"] \
+                if n and ft > 0 else math.nan
+            if self.last is not None and keys[t] in self.last["impacts"]:
+                cnt, vsum = self.last["impacts"][keys[t]]
+                if t == 0:
+                    cnt, vsum = cnt / 2.0, vsum / 2.0  # both partners count a collision
+                d["impacts"] = cnt
+                d["mean_impact_velocity"] = vsum / cnt if cnt else math.nan
+                T = self.last["time"]
+                d["impacts_per_particle_per_s"] = cnt / (self.last["particles"] * T) if T > 0 else math.nan
+            out["partner_types"][names[t]] = d
+        tot = self.partners.sum()
+        out["partners_distribution"] = (self.partners / tot).tolist() if tot else []
+        out["mean_partners"] = float(np.dot(np.arange(self.MAX_PARTNERS + 1), self.partners) / tot) if tot else math.nan
+        return out
+
+    def state_dict(self) -> tuple[dict[str, np.ndarray], dict]:
+        return ({"contact_sums": self.sums, "contact_partners": self.partners},
+                {"samples": self.samples, "last": self.last})
+
+    def load_state_dict(self, arrays: dict, meta: dict) -> None:
+        self.sums = np.array(arrays["contact_sums"], dtype=float)
+        self.partners = np.array(arrays["contact_partners"], dtype=float)
+        self.samples = int(meta["samples"])
+        self.last = meta["last"]

@@ -13,8 +13,12 @@ the report shows it.  Sections:
   fraction of particles that never entered, mean and CoV of the accumulated time);
 * ``compartments``: counts, transfers per second and collision frequencies (002 §4.1.3);
 * ``collisions``: particle-particle collision rate per particle and per wall impacts;
+* ``contacts``: seed 001 tables 5-6 -- per partner type (particle-particle, -wall,
+  -rotor) mean contact forces, impact velocity and rate; simultaneous contact partners;
 * ``droplets``: existence-time distribution and overspray ratio (004 Fig. 12);
-* ``velocity``: Gumbel fit of the particle speed (seed 000).
+* ``velocity``: Gumbel fit of the particle speed (seed 000);
+* ``flow`` (axisymmetric apparatus): time-averaged poloidal maps of solid fraction and
+  tangential / radial / axial velocity and spin, PRN and RMP (seed 001).
 """
 from __future__ import annotations
 
@@ -119,6 +123,49 @@ def droplet_statistics(events: dict, bins: int = 30) -> dict:
     return out
 
 
+AXISYMMETRIC = ("top_spray", "wurster", "bottom_spray", "rotor")
+
+
+def _flow_maps(res, snaps) -> dict | None:
+    """Poloidal (r, z) ring-cell maps averaged over the second half, and PRN / RMP over the
+    whole run (seed 001 Figs 3, 5-7, Table 4), for an axisymmetric apparatus (axis z
+    through the origin).  Ring cells over the particles' extent, >= 2 diameters, at most 20 x 40."""
+    from .motion import rotation_number_and_radial_movement, time_average_poloidal
+
+    try:
+        app = res.case.apparatus
+    except Exception:  # noqa: BLE001 - no case: no maps
+        return None
+    if app is None or app.type not in AXISYMMETRIC or len(snaps) < 3:
+        return None
+    times = res.times("particles")
+    t_from = res.default_t_from("particles")
+    late = [s for s, t in zip(snaps, times) if t >= t_from - 1e-12]
+    x_all = np.concatenate([s["x"] for s in late])
+    r_max = float(np.max(np.hypot(x_all[:, 0], x_all[:, 1]))) * 1.0001
+    z_lo, z_hi = float(x_all[:, 2].min()), float(x_all[:, 2].max()) * 1.0001
+    # centre binning needs cells of >= 2 particle diameters (else the solid fraction of a
+    # cell jumps with each particle centre): at most 20 x 40 cells
+    d2 = 4.0 * float(np.mean(late[-1]["radius"]))
+    nr = max(2, min(20, int(r_max / d2)))
+    nz = max(2, min(40, int((z_hi - z_lo) / d2)))
+    r_edges, z_edges = np.linspace(0.0, r_max, nr + 1), np.linspace(z_lo, z_hi, nz + 1)
+    axis_p, axis_d = np.zeros(3), np.array([0.0, 0.0, 1.0])
+    maps = time_average_poloidal([(s["x"], s["v"], s["radius"], s["w"]) for s in late],
+                                 axis_p, axis_d, r_edges, z_edges)
+    out = {"t_from": t_from, "snapshots": len(late),
+           "maps": {k: maps[k] for k in ("solid_fraction", "u_theta", "u_r", "u_z", "u_poloidal", "omega")
+                    if k in maps},
+           "r_edges": r_edges, "z_edges": z_edges}
+    same = all(len(s["pid"]) == len(snaps[0]["pid"]) and np.array_equal(np.sort(s["pid"]), np.sort(snaps[0]["pid"]))
+               for s in snaps)
+    if same:
+        traj = np.stack([s["x"][np.argsort(s["pid"])] for s in snaps])
+        prn, rmp = rotation_number_and_radial_movement(np.asarray(times), traj, axis_p, axis_d)
+        out["PRN"], out["RMP"] = float(prn), float(rmp)
+    return out
+
+
 def analyze(results_dir: str | Path) -> dict:
     """All sections (module docstring) for one results directory."""
     from ..results import Results
@@ -138,6 +185,11 @@ def analyze(results_dir: str | Path) -> dict:
         passes = res.events("spray_passes") if "spray_passes" in events else {}
         out["spray_zone"] = spray_zone_statistics(passes, series, t0, t1, n_particles)
         out["spray_zone"]["zone"] = res.attr_json("spray_zone")
+        zp = res.attr_json("spray_zone_summary")
+        if zp is not None:  # inside vs outside the zone (seed 000 Wurster / top-spray table)
+            out["spray_zone"]["inside_outside"] = {
+                "inside": zp["compartments"]["spray_zone"], "outside": zp["compartments"]["outside"],
+                "impact_speed_edges": zp["impact_speed_edges"]}
     if res.has_snapshots("particles"):
         snaps = [res.particles(k) for k in range(len(res.times("particles")))]
         if snaps and "residence" in snaps[0]:
@@ -150,9 +202,15 @@ def analyze(results_dir: str | Path) -> dict:
             fit = gumbel_fit(speeds)
             out["velocity"] = {"samples": int(speeds.size), "mean": float(speeds.mean()),
                                "gumbel": fit._asdict(), "t_from": t_from}
+        flow = _flow_maps(res, snaps)
+        if flow is not None:
+            out["flow"] = flow
     comp = res.attr_json("compartment_summary")
     if comp is not None:
         out["compartments"] = comp
+    contact = res.attr_json("contact_summary")
+    if contact is not None:
+        out["contacts"] = contact
     if "collisions" in series and times.size >= 2 and n_particles:
         coll = np.asarray(series["collisions"], float)
         dt_total = t1 - t0

@@ -25,14 +25,19 @@ from .neighbors import cell_coords
 # wall kinematics row layout: translational velocity, angular velocity, axis point
 WK_V, WK_W, WK_P = 0, 3, 6
 WALL_KIN_WIDTH = 9
-# per-particle per-wall tallies: impacts, sum of impact normal speed, normal force now
-WT_IMPACTS, WT_IMPACT_SPEED, WT_FORCE = 0, 1, 2
+# per-particle per-wall tallies: impacts, sum of impact normal speed, normal force now,
+# tangential force magnitude now
+WT_IMPACTS, WT_IMPACT_SPEED, WT_FORCE, WT_TFORCE = 0, 1, 2, 3
+WALL_TALLY_WIDTH = 4
 # per-particle collision tallies (particle-particle): count, sum impact normal speed, then
 # COLL_BINS counts of the impact normal speed in log bins (COLL_BINS_PER_DECADE per decade
 # from COLL_V_MIN; below it -> first bin, above the last edge -> last bin)
+# the last three: the particle's owned pair contacts at the latest force evaluation:
+# number, sum of |F_n| [N], sum of |F_t| [N] (overwritten every step; a pair counts once)
 CT_COUNT, CT_SPEED, CT_HIST = 0, 1, 2
 COLL_BINS, COLL_BINS_PER_DECADE, COLL_V_MIN = 12, 3, 1e-3  # 1 mm/s .. 10 m/s
-COLL_WIDTH = CT_HIST + COLL_BINS
+CT_NOW = CT_HIST + COLL_BINS
+COLL_WIDTH = CT_NOW + 3
 
 
 @physics
@@ -86,7 +91,7 @@ def dem_force_body(i, x, v, w, radius, mass, inertia, mat, force, torque, f_ext,
     coll (N, COLL_WIDTH); pp (n_mat, n_mat, PAIR_WIDTH); models (3,) int32 [normal, tangential,
     rolling]; gravity (3,) [m/s^2]; wall_type (n_w,) int32; wall_params (n_w, P);
     wall_kin (n_w, 9); wall_mat (n_w,) int32; hist_w (N, n_w, H); touch_w (N, n_w) int8;
-    wall_tally (N, n_w, 3); mesh: tri (T, 9) vertices, tri_wall (T,) int32 wall index,
+    wall_tally (N, n_w, WALL_TALLY_WIDTH); mesh: tri (T, 9) vertices, tri_wall (T,) int32 wall index,
     grid m_lo (3,), m_inv_cell, m_dims (3,) int64, m_cell_start, m_tri_index (CSR);
     slot_tri (N, S) int32 (-1 = free), hist_m (N, S, H) (see :mod:`.mesh_walls`);
     wall_near (N,) int64: bit wi set = wall wi may touch (see :func:`wall_near_body`);
@@ -109,6 +114,9 @@ def dem_force_body(i, x, v, w, radius, mass, inertia, mat, force, torque, f_ext,
     tx = 0.0
     ty = 0.0
     tz = 0.0
+    pp_n = 0.0
+    pp_fn = 0.0
+    pp_ft = 0.0
     for k in range(nbr_start[i], nbr_start[i + 1]):
         j = nbr_j[k]
         if j < i:  # owned by j: gathered in pass 2
@@ -174,6 +182,9 @@ def dem_force_body(i, x, v, w, radius, mass, inertia, mat, force, torque, f_ext,
             hist[k, 5] = r2
         fx, fy, fz, tx, ty, tz = add_contact(fx, fy, fz, tx, ty, tz, Fn, nx, ny, nz,
                                              ftx, fty, ftz, mrx, mry, mrz, ri)
+        pp_n += 1.0
+        pp_fn += abs(Fn)
+        pp_ft += math.sqrt(ftx * ftx + fty * fty + ftz * ftz)
         # the partner's share: force -F; rolling torque -M_r (epsd: kept, else recomputed)
         hist[mk, 0] = -(Fn * nx + ftx)
         hist[mk, 1] = -(Fn * ny + fty)
@@ -183,10 +194,14 @@ def dem_force_body(i, x, v, w, radius, mass, inertia, mat, force, torque, f_ext,
             hist[mk, 4] = -mry
             hist[mk, 5] = -mrz
 
+    coll[i, CT_NOW] = pp_n
+    coll[i, CT_NOW + 1] = pp_fn
+    coll[i, CT_NOW + 2] = pp_ft
     near = wall_near[i]
     for wi in range(wall_type.shape[0]):
         if wall_type[wi] == MESH_TYPE:  # handled by mesh_contacts, which accumulates
             wall_tally[i, wi, 2] = 0.0
+            wall_tally[i, wi, 3] = 0.0
             continue
         if wi < 63 and ((near >> wi) & 1) == 0:
             continue
@@ -197,6 +212,7 @@ def dem_force_body(i, x, v, w, radius, mass, inertia, mat, force, torque, f_ext,
                 for h in range(hist_w.shape[2]):
                     hist_w[i, wi, h] = 0.0
             wall_tally[i, wi, 2] = 0.0
+            wall_tally[i, wi, 3] = 0.0
             continue
         vrx, vry, vrz, wwx, wwy, wwz = wall_relative_velocity(wall_kin, wi, px, py, pz, v, w, i, ri,
                                                               nx, ny, nz)
@@ -223,6 +239,7 @@ def dem_force_body(i, x, v, w, radius, mass, inertia, mat, force, torque, f_ext,
             hist_w[i, wi, 4] = r1
             hist_w[i, wi, 5] = r2
         wall_tally[i, wi, 2] = Fn
+        wall_tally[i, wi, 3] = math.sqrt(ftx * ftx + fty * fty + ftz * ftz)
         fx, fy, fz, tx, ty, tz = add_contact(fx, fy, fz, tx, ty, tz, Fn, nx, ny, nz,
                                              ftx, fty, ftz, mrx, mry, mrz, ri)
 
@@ -339,6 +356,7 @@ def mesh_contacts(i, xi, yi, zi, ri, m_i, I_i, mi, v, w, pp, normal_id, tang_id,
                 hist_m[i, k, 4] = r1
                 hist_m[i, k, 5] = r2
         wall_tally[i, wi, 2] += Fn
+        wall_tally[i, wi, 3] += math.sqrt(ftx * ftx + fty * fty + ftz * ftz)
         fx, fy, fz, tx, ty, tz = add_contact(fx, fy, fz, tx, ty, tz, Fn, nx, ny, nz,
                                              ftx, fty, ftz, mrx, mry, mrz, ri)
     for q in range(n_slots):

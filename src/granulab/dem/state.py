@@ -14,8 +14,9 @@ mass, inertia   (N,)         [kg], [kg m^2] (solid sphere: 2/5 m r^2)
 material        (N,) int32   material index into the pair table
 fixed           (N,) int8    1 = not integrated
 pid             (N,) int64   stable particle id (survives re-sorting and removal)
-coll            (N, 14)      particle-particle collisions: count, sum impact speed [m/s],
-                             counts per impact-speed bin (dem.forces.COLL_BINS log bins)
+coll            (N, 17)      particle-particle collisions: count, sum impact speed [m/s],
+                             counts per impact-speed bin (dem.forces.COLL_BINS log bins),
+                             owned pair contacts now: number, sum |F_n|, sum |F_t| [N]
 liquid          (N,)         liquid mass on the particle [kg] (spray issues)
 temperature     (N,)         [K] (heat transfer issue)
 residence       (N, 4)       spray-zone accumulators: time inside [s], exits, first entry,
@@ -24,7 +25,8 @@ spray           (N, 3)       liquid received [kg] (cumulative), spray hits (drop
                              spray events), wetted surface fraction phi [-]
 hist_w          (N, n_w, H)  particle-wall tangential (+ rolling) spring
 touch_w         (N, n_w)     int8 particle-wall contact flag
-wall_tally      (N, n_w, 3)  per wall: impacts, sum impact speed, current normal force
+wall_tally      (N, n_w, 4)  per wall: impacts, sum impact speed, current normal and
+                             tangential force [N]
 slot_tri        (N, S) int32 triangle of each mesh-contact history slot (-1 = free)
 hist_m          (N, S, H)    mesh-contact springs (S = MESH_SLOTS, 0 if no mesh)
 =============== ============ =======================================================
@@ -39,7 +41,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..backend import Backend
-from .forces import COLL_WIDTH
+from .forces import COLL_WIDTH, WALL_TALLY_WIDTH
 from .mesh_walls import MESH_SLOTS
 from .neighbors import NeighborList
 
@@ -69,7 +71,7 @@ class ParticleState:
         nw = max(n_walls, 1)
         self.hist_w = xp.zeros((n, nw, history_width))
         self.touch_w = xp.zeros((n, nw), dtype=np.int8)
-        self.wall_tally = xp.zeros((n, nw, 3), dtype=np.float32)  # counts exact to 2^24
+        self.wall_tally = xp.zeros((n, nw, WALL_TALLY_WIDTH), dtype=np.float32)  # counts exact to 2^24
         ns = MESH_SLOTS if mesh else 0
         self.slot_tri = xp.full((n, ns), -1, dtype=np.int32)
         self.hist_m = xp.zeros((n, ns, history_width))

@@ -41,6 +41,13 @@ def spray_zone_rows(data: dict) -> list[tuple[str, str]]:
         ("mean particle velocity in the zone v̄_α", _f(z.get("velocity_mean"), "m/s")),
         ("max particle velocity in the zone v_α,max", _f(z.get("velocity_max"), "m/s")),
     ]
+    io = z.get("inside_outside")
+    if io:
+        for where in ("inside", "outside"):
+            c = io[where]
+            rows.append((f"{where} the zone (000): fraction, speed, spin, collision frequency",
+                         f"{_f(c.get('fraction_of_particles'))}, {_f(c.get('mean_speed'), 'm/s')}, "
+                         f"{_f(c.get('mean_angular_speed'), 'rad/s')}, {_f(c.get('collision_frequency'), '1/s')}"))
     acc = data.get("accumulated")
     if acc and acc.get("times"):
         rows.append(("never in the zone at the end (passive scalar, 002)",
@@ -78,12 +85,27 @@ def collision_rows(data: dict) -> list[tuple[str, str]]:
         walls = {k: v for k, v in (col.get("wall_impacts") or {}).items() if v}
         if walls:
             rows.append(("wall impacts (run)", ", ".join(f"{k} {v:.0f}" for k, v in walls.items())))
+    con = data.get("contacts")
+    if con:
+        for name, d in con["partner_types"].items():
+            if not d.get("impacts") and not d.get("mean_contacts"):
+                continue
+            rows.append((f"{name} contacts (001 table 6)",
+                         f"impact velocity {_f(d.get('mean_impact_velocity'), 'm/s')}, "
+                         f"F_n {_f(d.get('mean_normal_force'), 'N')}, F_t {_f(d.get('mean_tangential_force'), 'N')}, "
+                         f"{_f(d.get('impacts_per_particle_per_s'), '1/s')} per particle, "
+                         f"{_f(d.get('mean_contacts'))} at an instant"))
+        rows.append(("mean simultaneous contact partners (001 table 5)", _f(con.get("mean_partners"))))
     dr = data.get("droplets")
     if dr:
         rows.append(("droplets removed: on particles / walls / lost",
                      f"{dr.get('on_particles')} / {dr.get('on_walls')} / {dr.get('lost')}"))
         rows.append(("overspray ratio (004 §3)", _f(dr.get("overspray_ratio"))))
         rows.append(("mean droplet existence time", _f(dr.get("existence_time_mean"), "s")))
+    flow = data.get("flow")
+    if flow and flow.get("PRN") is not None:
+        rows.append(("PRN (revolutions about the axis per s), RMP (001 Table 4)",
+                     f"{_f(flow['PRN'], '1/s')}, {_f(100 * flow['RMP'], '%')}"))
     vel = data.get("velocity")
     if vel:
         g = vel["gumbel"]

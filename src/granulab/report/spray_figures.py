@@ -119,4 +119,100 @@ def fig_compartments(results, series: dict) -> FigureOut:
     return out
 
 
-SPRAY_FIGURES = (fig_spray_rtd, fig_accumulated_residence, fig_compartments)
+
+def fig_collision_velocities(results, series: dict) -> FigureOut:
+    """Distribution of the particle-particle impact speeds per compartment and in the spray zone."""
+    out = FigureOut("collision_velocities", "Collision velocities",
+                    "Normal approach speed of the particle-particle collisions of the run, counted "
+                    "by the contact kernels in log bins (seed 001 Fig. 9 uses the same quantity), "
+                    "per compartment and inside / outside the spray zone; fraction of collisions.")
+    data = _analysis(results)
+    groups = []
+    comp = data.get("compartments")
+    if comp:
+        edges = np.asarray(comp["impact_speed_edges"])
+        for n in comp["names"]:
+            groups.append((n, np.asarray(comp["compartments"][n].get("impact_speed_counts", []))))
+    io = (data.get("spray_zone") or {}).get("inside_outside")
+    if io:
+        edges = np.asarray(io["impact_speed_edges"])
+        groups.append(("in spray zone", np.asarray(io["inside"].get("impact_speed_counts", []))))
+    groups = [(n, c) for n, c in groups if c.size and c.sum() > 0]
+    if not groups:
+        out.note = "No collisions sampled in compartments or the spray zone."
+        return out
+    fig, axes = _figure(3.0)
+    ax = axes[0, 0]
+    centres = np.sqrt(edges[1:] * edges[:-1])
+    for k, (n, c) in enumerate(groups):
+        ax.step(centres, c / c.sum(), where="mid", color=_COLOURS[k % len(_COLOURS)], lw=1.5,
+                label=f"{n} ({c.sum():.3g} collisions)")
+    ax.set_xscale("log")
+    ax.set_xlabel("impact normal speed [m/s]")
+    ax.set_ylabel("fraction of collisions [-]")
+    ax.legend(frameon=False, fontsize=8)
+    out.png = render_png(fig)
+    return out
+
+
+def fig_poloidal_maps(results, series: dict) -> FigureOut:
+    """Time-averaged poloidal maps of solid fraction and velocities (seed 001 Figs 3, 5-7)."""
+    out = FigureOut("poloidal_maps", "Poloidal maps (r–z ring cells)",
+                    "Time average over the particle snapshots of the second half, ring cells about "
+                    "the vessel axis: solid fraction, tangential velocity u_θ and the poloidal "
+                    "velocity (u_r, u_z) as arrows. PRN: revolutions about the axis per second; "
+                    "RMP: radial share of the in-plane motion (seed 001 Table 4).")
+    flow = _analysis(results).get("flow")
+    if not flow:
+        out.note = "Not an axisymmetric apparatus (top_spray, wurster, bottom_spray, rotor), or too few snapshots."
+        return out
+    m = flow["maps"]
+    f = lambda k: np.array([[np.nan if v is None else v for v in row] for row in m[k]], dtype=float)  # noqa: E731
+    re, ze = np.asarray(flow["r_edges"]) * 1e3, np.asarray(flow["z_edges"]) * 1e3
+    fig, axes = _figure(3.6, ncols=2)
+    for ax in axes.flat:
+        ax.grid(False)
+    a0, a1 = axes[0]
+    p0 = a0.pcolormesh(re, ze, f("solid_fraction").T, cmap="viridis", shading="flat")
+    fig.colorbar(p0, ax=a0, label="solid fraction [-]")
+    p1 = a1.pcolormesh(re, ze, f("u_theta").T, cmap="coolwarm", shading="flat")
+    fig.colorbar(p1, ax=a1, label="u_θ [m/s]")
+    rc, zc = 0.5 * (re[1:] + re[:-1]), 0.5 * (ze[1:] + ze[:-1])
+    R, Z = np.meshgrid(rc, zc, indexing="ij")
+    a1.quiver(R, Z, np.nan_to_num(f("u_r")), np.nan_to_num(f("u_z")), color="k", alpha=0.7)
+    for ax in (a0, a1):
+        ax.set_xlabel("r [mm]")
+        ax.set_ylabel("z [mm]")
+    title = f"{flow['snapshots']} snapshots from t = {flow['t_from']:.3g} s"
+    if flow.get("PRN") is not None:
+        title += f"; PRN = {flow['PRN']:.3g} 1/s, RMP = {100 * flow['RMP']:.3g} %"
+    fig.suptitle(title, fontsize=9)
+    out.png = render_png(fig)
+    return out
+
+
+def fig_droplets(results, series: dict) -> FigureOut:
+    """Droplet existence-time distribution and overspray (seed 004 Fig. 12)."""
+    out = FigureOut("droplets", "Droplet existence times",
+                    "Cumulative number distribution Q0 of the existence time (creation to removal) "
+                    "of the removed droplets, by fate; overspray = sprayed droplets that did not "
+                    "wet a particle (004 §3).")
+    dr = _analysis(results).get("droplets")
+    if not dr or not dr.get("existence_time_cdf"):
+        out.note = "No droplets (spray.model is not 'droplets', or none was removed yet)."
+        return out
+    cdf = dr["existence_time_cdf"]
+    fig, axes = _figure(3.0)
+    ax = axes[0, 0]
+    ax.plot(np.asarray(cdf["t"]) * 1e3, cdf["Q0"], color=_COLOURS[0], lw=1.6)
+    ax.set_xlabel("droplet existence time [ms]")
+    ax.set_ylabel("Q0 [-]")
+    ax.set_title(f"overspray ratio {dr.get('overspray_ratio', float('nan')):.3g}; "
+                 f"{dr['on_particles']} on particles, {dr['on_walls']} on walls, {dr['lost']} lost",
+                 fontsize=9)
+    out.png = render_png(fig)
+    return out
+
+
+SPRAY_FIGURES = (fig_spray_rtd, fig_accumulated_residence, fig_compartments,
+                 fig_collision_velocities, fig_poloidal_maps, fig_droplets)
