@@ -178,3 +178,50 @@ def test_default_results_directory_is_never_overwritten(tmp_path):
         assert r.returncode == 0, r.stderr
     assert (tmp_path / "results" / "tiny" / "case.toml").exists()
     assert (tmp_path / "results" / "tiny-1" / "case.toml").exists()
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGKILL])
+def test_interrupted_apparatus_run_resumes_bit_identically(tmp_path, sig):
+    # The default main job (top-spray apparatus: gas, jets, spray-zone tracking, probes)
+    # at reduced size, interrupted after its second checkpoint: the resumed run ends in
+    # exactly the state, gas, liquid and spray-zone passes of the uninterrupted one.
+    import tomllib
+
+    from granulab.config import case_from_dict, dump_case
+
+    d = tomllib.loads((CASES_DIR / "default.toml").read_text())
+    d["particles"][0]["count"] = 300
+    d["run"].update(end_time=0.04, output_interval=0.005, checkpoint_interval=0.005)
+    d["output"] = {"vtk": False, "report": False}
+    case = tmp_path / "small.toml"
+    case.write_text(dump_case(case_from_dict(d, str(case))))
+    ref = tmp_path / "ref"
+    assert run_cli("run", case, "--out", ref).returncode == 0
+    out = tmp_path / "int"
+    p = subprocess.Popen([*GRANULAB, "run", str(case), "--out", str(out)],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 300
+    while time.time() < deadline:
+        ck = out / "checkpoints"
+        if ck.exists() and len(list(ck.glob("ckpt_*.npz"))) >= 3:
+            break
+        time.sleep(0.05)
+    p.send_signal(sig)
+    p.communicate(timeout=300)
+    if sig == signal.SIGINT and p.returncode == 0:
+        pytest.skip("run finished before the signal arrived")  # pragma: no cover
+    r = run_cli("run", "--resume", out)
+    assert r.returncode == 0, r.stderr
+    from granulab.io import ResultsStore, load_latest_checkpoint
+
+    a, b = load_latest_checkpoint(ref), load_latest_checkpoint(out)
+    assert a.step == b.step
+    oa, ob = np.argsort(a.arrays["pid"]), np.argsort(b.arrays["pid"])
+    for k in ("x", "v", "w", "liquid", "residence", "coll"):
+        assert np.array_equal(a.arrays[k][oa], b.arrays[k][ob]), k
+    for k in ("gas_vel", "gas_pressure"):
+        assert np.array_equal(a.arrays[k], b.arrays[k]), k
+    with ResultsStore(ref / "results.h5", "r") as s1, ResultsStore(out / "results.h5", "r") as s2:
+        sa, sb = s1.read_series("dem"), s2.read_series("dem")
+        assert np.array_equal(sa["time"], sb["time"])
+        assert np.array_equal(sa["liquid_on_particles"], sb["liquid_on_particles"])

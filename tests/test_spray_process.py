@@ -33,6 +33,13 @@ density = 1000.0
 rate = 4000.0
 speed = 20.0
 release_radius = 2e-3
+
+[[walls]]
+name = "floor"
+type = "plane"
+point = [0.0, 0.0, -0.1]
+normal = [0.0, 0.0, 1.0]
+material = "p"
 """
 
 
@@ -99,6 +106,14 @@ def test_droplets_conserve_liquid_and_resume_bit_identically(tmp_path):
     assert len(e1["fate"]) > 10
     for k in ("t_born", "t_removed", "fate", "pid"):
         assert np.array_equal(e1[k], e2[k]), k
+    # the wall film per wall cell holds every droplet that landed on the floor
+    from granulab.analysis.run_analysis import analyze
+
+    film = analyze(tmp_path / "ref")["droplets"]["wall_film"]
+    n_walls = round(led["on_walls"] / (1000.0 * np.pi / 6 * 2e-4 ** 3))
+    assert n_walls > 0
+    assert film["floor"]["droplets"] == n_walls == sum(c[3] for c in film["floor"]["cells"])
+    assert all(abs(c[2] - (-0.1)) < 0.011 for c in film["floor"]["cells"])  # cells on the floor
 
 
 def test_analyze_cli_and_report_show_the_spray_zone_statistics(tmp_path):

@@ -125,6 +125,7 @@ class Simulation:
                 self._store.truncate_after(t0)
             else:
                 self._store.set_case_toml(dump_case(self.case))
+                self._store.attrs["wall_names"] = json.dumps(list(self.model.walls.names))
         if self.case.output.vtk:
             self._pvd = PvdSeries(d / "particles.pvd", mode="a" if self.resuming else "w",
                                   restart_time=t0 if self.resuming else None)

@@ -15,7 +15,8 @@ the report shows it.  Sections:
 * ``collisions``: particle-particle collision rate per particle and per wall impacts;
 * ``contacts``: seed 001 tables 5-6 -- per partner type (particle-particle, -wall,
   -rotor) mean contact forces, impact velocity and rate; simultaneous contact partners;
-* ``droplets``: existence-time distribution and overspray ratio (004 Fig. 12);
+* ``droplets``: existence-time distribution and overspray ratio (004 Fig. 12), and the
+  wall film per wall and wall cell (001 Fig. 1b; cells of one gas-cell edge);
 * ``velocity``: Gumbel fit of the particle speed (seed 000);
 * ``flow`` (axisymmetric apparatus): time-averaged poloidal maps of solid fraction and
   tangential / radial / axial velocity and spin, PRN and RMP (seed 001).
@@ -106,6 +107,27 @@ def accumulated_statistics(times, zone_times: list) -> dict:
         cov.append(float(z.std() / m) if m > 0 else math.nan)
     return {"times": list(map(float, times)), "fraction_never_entered": never,
             "mean": mean, "cov": cov}
+
+
+def wall_film_cells(events: dict, wall_names: list[str], cell: float) -> dict:
+    """Liquid deposited by droplets on the walls, per wall and per wall cell (seed 001
+    Fig. 1b: the wall film is held per wall cell): the deposit points of the droplets
+    removed on a wall (fate 1) binned into cubes of edge ``cell`` [m] on a grid anchored
+    at the origin.  Returns {wall name: {"mass": kg, "droplets": n, "cells": [[x, y, z,
+    droplets], ...]}} (cell centres [m], non-empty cells only, most loaded first)."""
+    fate = np.asarray(events["fate"])
+    wall = np.asarray(events["wall"])
+    x = np.asarray(events["x"], float).reshape(-1, 3)
+    out = {}
+    for w in np.unique(wall[(fate == 1) & (wall >= 0)]):
+        sel = (fate == 1) & (wall == w)
+        idx = np.floor(x[sel] / cell).astype(np.int64)
+        keys, counts = np.unique(idx, axis=0, return_counts=True)
+        order = np.argsort(-counts)
+        name = wall_names[int(w)] if int(w) < len(wall_names) else str(int(w))
+        out[name] = {"droplets": int(sel.sum()),
+                     "cells": [[*((keys[k] + 0.5) * cell).tolist(), int(counts[k])] for k in order]}
+    return out
 
 
 def droplet_statistics(events: dict, bins: int = 30) -> dict:
@@ -221,7 +243,13 @@ def analyze(results_dir: str | Path) -> dict:
                              for k in series if k.startswith("wall_impacts[")},
         }
     if "droplets" in events:
-        out["droplets"] = droplet_statistics(res.events("droplets"))
+        ev = res.events("droplets")
+        out["droplets"] = droplet_statistics(ev)
+        g = res.case.gas
+        cell = (min((h - l) / n for l, h, n in zip(res.case.domain.lo, res.case.domain.hi, g.cells))
+                if g is not None else 0.01)
+        out["droplets"]["wall_film"] = wall_film_cells(ev, res.attr_json("wall_names") or [], cell)
+        out["droplets"]["wall_film_cell"] = cell
         if "liquid_sprayed" in series:
             sprayed, on_p = float(series["liquid_sprayed"][-1]), float(series["liquid_on_particles"][-1])
             out["droplets"]["overspray_ratio"] = 1.0 - on_p / sprayed if sprayed > 0 else math.nan

@@ -1,7 +1,8 @@
 """``granulab bench coupled``: CFD-DEM throughput on a shipped coupled case.
 
 Runs ``steps`` DEM steps (with the gas steps they contain) of a case without output and
-prints particle-steps/s including the gas solve, gas cell-updates/s, the share of the
+prints particle-steps/s including the gas solve (and the case's spray: zone tracking and
+deposition), gas cell-updates/s, the share of the
 wall time spent in the coupling interval (void fraction, exchange, gas step), and the
 wall time per simulated second.
 """
@@ -32,6 +33,7 @@ def run_coupled_benchmark(case_path, steps: int = 2000, device: str = "auto",
     with tempfile.TemporaryDirectory(prefix="granulab-bench-") as wd:
         sim = Simulation(case, out_dir=wd, device=device)
         st, dt, cp, dem, be = sim.state, sim.dt, sim.coupler, sim.solver, sim.backend
+        spray = sim.spray
         dem.initialize(st, dt)
         cp.start()
 
@@ -44,6 +46,8 @@ def run_coupled_benchmark(case_path, steps: int = 2000, device: str = "auto",
                     be.synchronize()
                     spent += time.perf_counter() - t0
                 dem.step(st, dt)
+                if spray is not None:  # the spray-zone tracking and deposition of a run
+                    spray.after_step(k * dt, dt, cp.gas_cells() if spray.droplets else None)
             be.synchronize()
             return spent
 

@@ -213,7 +213,9 @@ def make_figures(results: Results) -> list[FigureOut]:
     out = []
     for fn in (*FIGURES, *SPRAY_FIGURES):
         try:
-            out.append(fn(results, series))
+            fig = fn(results, series)
+            if fig is not None:  # None: the figure does not apply to this run
+                out.append(fig)
         except Exception as err:  # one broken figure must not cost the whole report
             log.exception("report figure %s failed", fn.__name__)
             out.append(FigureOut(fn.__name__.removeprefix("fig_"), fn.__doc__.splitlines()[0],

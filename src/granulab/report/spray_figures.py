@@ -1,10 +1,19 @@
 """Report figures of the spray zone and the compartments (issue 6), drawn from
-:meth:`granulab.Results.analysis`."""
+:meth:`granulab.Results.analysis`.  A figure that does not apply to the run (no
+``[spray]``, no compartments, not axisymmetric, no droplets) returns None and is left
+out of the report; one that applies but has no data yet returns a note."""
 from __future__ import annotations
 
 import numpy as np
 
 from .figures import _COLOURS, FigureOut, _figure, render_png
+
+
+def _has_spray(results) -> bool:
+    try:
+        return results.case.spray is not None
+    except Exception:  # noqa: BLE001
+        return False
 
 
 def _analysis(results) -> dict:
@@ -14,12 +23,14 @@ def _analysis(results) -> dict:
         return {}
 
 
-def fig_spray_rtd(results, series: dict) -> FigureOut:
+def fig_spray_rtd(results, series: dict) -> FigureOut | None:
     """Spray-zone residence time distribution with its Weibull fit, and crossing lengths."""
     out = FigureOut("spray_rtd", "Spray-zone residence times and crossing lengths",
                     "Number density q0 of the residence time per pass τ_α with the Weibull fit "
                     "(004 eq (18), maximum likelihood) and of the crossing length l_α = |x_out − x_in| "
                     "(004 Figs 9-10). Entry and exit are located exactly on each DEM step's path.")
+    if not _has_spray(results):
+        return None
     z = _analysis(results).get("spray_zone") or {}
     if not z.get("n_passes"):
         out.note = ("No completed spray-zone pass yet (no [spray] zone in the case, or no particle "
@@ -50,12 +61,14 @@ def fig_spray_rtd(results, series: dict) -> FigureOut:
     return out
 
 
-def fig_accumulated_residence(results, series: dict) -> FigureOut:
+def fig_accumulated_residence(results, series: dict) -> FigureOut | None:
     """Accumulated spray-zone time per particle over the run (passive scalar, seed 002)."""
     out = FigureOut("accumulated_residence", "Accumulated spray-zone time",
                     "Each particle's total time in the spray zone so far (the passive scalar of "
                     "002 §3.2.5, Figs 4.11-4.12): mean and coefficient of variation over the "
                     "particles, and the fraction of particles that never entered the zone.")
+    if not _has_spray(results):
+        return None
     acc = _analysis(results).get("accumulated") or {}
     if not acc.get("times"):
         out.note = "No spray zone in the case (no accumulated residence times in the snapshots)."
@@ -80,7 +93,7 @@ def fig_accumulated_residence(results, series: dict) -> FigureOut:
     return out
 
 
-def fig_compartments(results, series: dict) -> FigureOut:
+def fig_compartments(results, series: dict) -> FigureOut | None:
     """Compartment particle transfers and collision frequencies (seed 002 §4.1.3, Fig. 4.9)."""
     out = FigureOut("compartments", "Compartments: transfers and collision frequency",
                     "Particles moving between compartments per second (sampled every "
@@ -88,8 +101,7 @@ def fig_compartments(results, series: dict) -> FigureOut:
                     "(N_c² Δt) of each compartment (002 §4.1.3).")
     comp = _analysis(results).get("compartments")
     if not comp:
-        out.note = "No compartments (the apparatus defines none and [analysis] names none)."
-        return out
+        return None
     names = comp["names"]
     occupied = [k for k, n in enumerate(names) if (comp["compartments"][n].get("mean_particles") or 0) > 0]
     if not occupied:
@@ -120,7 +132,7 @@ def fig_compartments(results, series: dict) -> FigureOut:
 
 
 
-def fig_collision_velocities(results, series: dict) -> FigureOut:
+def fig_collision_velocities(results, series: dict) -> FigureOut | None:
     """Distribution of the particle-particle impact speeds per compartment and in the spray zone."""
     out = FigureOut("collision_velocities", "Collision velocities",
                     "Normal approach speed of the particle-particle collisions of the run, counted "
@@ -137,6 +149,8 @@ def fig_collision_velocities(results, series: dict) -> FigureOut:
     if io:
         edges = np.asarray(io["impact_speed_edges"])
         groups.append(("in spray zone", np.asarray(io["inside"].get("impact_speed_counts", []))))
+    if not comp and not io:
+        return None
     groups = [(n, c) for n, c in groups if c.size and c.sum() > 0]
     if not groups:
         out.note = "No collisions sampled in compartments or the spray zone."
@@ -155,7 +169,7 @@ def fig_collision_velocities(results, series: dict) -> FigureOut:
     return out
 
 
-def fig_poloidal_maps(results, series: dict) -> FigureOut:
+def fig_poloidal_maps(results, series: dict) -> FigureOut | None:
     """Time-averaged poloidal maps of solid fraction and velocities (seed 001 Figs 3, 5-7)."""
     out = FigureOut("poloidal_maps", "Poloidal maps (r–z ring cells)",
                     "Time average over the particle snapshots of the second half, ring cells about "
@@ -164,8 +178,7 @@ def fig_poloidal_maps(results, series: dict) -> FigureOut:
                     "RMP: radial share of the in-plane motion (seed 001 Table 4).")
     flow = _analysis(results).get("flow")
     if not flow:
-        out.note = "Not an axisymmetric apparatus (top_spray, wurster, bottom_spray, rotor), or too few snapshots."
-        return out
+        return None  # not an axisymmetric apparatus, or too few snapshots
     m = flow["maps"]
     f = lambda k: np.array([[np.nan if v is None else v for v in row] for row in m[k]], dtype=float)  # noqa: E731
     re, ze = np.asarray(flow["r_edges"]) * 1e3, np.asarray(flow["z_edges"]) * 1e3
@@ -191,12 +204,14 @@ def fig_poloidal_maps(results, series: dict) -> FigureOut:
     return out
 
 
-def fig_droplets(results, series: dict) -> FigureOut:
+def fig_droplets(results, series: dict) -> FigureOut | None:
     """Droplet existence-time distribution and overspray (seed 004 Fig. 12)."""
     out = FigureOut("droplets", "Droplet existence times",
                     "Cumulative number distribution Q0 of the existence time (creation to removal) "
                     "of the removed droplets, by fate; overspray = sprayed droplets that did not "
                     "wet a particle (004 §3).")
+    if not _has_spray(results) or results.case.spray.model != "droplets":
+        return None
     dr = _analysis(results).get("droplets")
     if not dr or not dr.get("existence_time_cdf"):
         out.note = "No droplets (spray.model is not 'droplets', or none was removed yet)."
