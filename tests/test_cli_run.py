@@ -110,6 +110,22 @@ def _final_state(out: Path) -> dict:
     return {"time": ck.time, "step": ck.step, **{k: ck.arrays[k][o] for k in ("x", "v", "w")}}
 
 
+def _interrupt_after_checkpoints(case, out, n: int, sig) -> None:
+    """Run ``case`` into ``out`` and send ``sig`` once ``n`` checkpoints exist (mid-run)."""
+    p = subprocess.Popen([*GRANULAB, "run", str(case), "--out", str(out)], env=dict(os.environ),
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 300
+    while time.time() < deadline:
+        ck = out / "checkpoints"
+        if ck.exists() and len(list(ck.glob("ckpt_*.npz"))) >= n:
+            break
+        time.sleep(0.05)
+    p.send_signal(sig)
+    p.communicate(timeout=300)
+    if sig == signal.SIGINT and p.returncode == 0:
+        pytest.skip("run finished before the signal arrived")  # pragma: no cover
+
+
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGKILL])
 def test_interrupted_run_resumes_bit_identically(tmp_path, sig):
     case = write_case(tmp_path)
@@ -119,20 +135,7 @@ def test_interrupted_run_resumes_bit_identically(tmp_path, sig):
     a = _final_state(ref)
 
     out = tmp_path / "int"
-    env = dict(os.environ)
-    p = subprocess.Popen([*GRANULAB, "run", str(case), "--out", str(out)], env=env,
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    # wait until at least two checkpoints exist, then interrupt mid-run
-    deadline = time.time() + 300
-    while time.time() < deadline:
-        ck = out / "checkpoints"
-        if ck.exists() and len(list(ck.glob("ckpt_*.npz"))) >= 2:
-            break
-        time.sleep(0.05)
-    p.send_signal(sig)
-    p.communicate(timeout=300)
-    if sig == signal.SIGINT and p.returncode == 0:
-        pytest.skip("run finished before the signal arrived")  # pragma: no cover
+    _interrupt_after_checkpoints(case, out, 2, sig)
     r = run_cli("run", "--resume", out)
     assert r.returncode == 0, r.stderr
     b = _final_state(out)
@@ -198,18 +201,7 @@ def test_interrupted_apparatus_run_resumes_bit_identically(tmp_path, sig):
     ref = tmp_path / "ref"
     assert run_cli("run", case, "--out", ref).returncode == 0
     out = tmp_path / "int"
-    p = subprocess.Popen([*GRANULAB, "run", str(case), "--out", str(out)],
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    deadline = time.time() + 300
-    while time.time() < deadline:
-        ck = out / "checkpoints"
-        if ck.exists() and len(list(ck.glob("ckpt_*.npz"))) >= 3:
-            break
-        time.sleep(0.05)
-    p.send_signal(sig)
-    p.communicate(timeout=300)
-    if sig == signal.SIGINT and p.returncode == 0:
-        pytest.skip("run finished before the signal arrived")  # pragma: no cover
+    _interrupt_after_checkpoints(case, out, 3, sig)
     r = run_cli("run", "--resume", out)
     assert r.returncode == 0, r.stderr
     from granulab.io import ResultsStore, load_latest_checkpoint

@@ -30,6 +30,7 @@ from typing import Callable
 import numpy as np
 
 from .backend import get_backend
+from .backend.device import prefer_threading_layer
 from .cfd.build import build_gas_model
 from .config import Case, dump_case, load_case
 from .dem.build import build_dem
@@ -63,6 +64,7 @@ class Simulation:
         if not isinstance(case, Case):
             case = load_case(case)
         self.case = case
+        prefer_threading_layer(sum(b.count for b in case.particles))
         self.backend = get_backend(device or case.run.device)
         self.out_dir = Path(resume or out_dir or f"results/{case.case.name}")
         self.resuming = resume is not None

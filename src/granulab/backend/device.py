@@ -26,6 +26,32 @@ class DeviceError(RuntimeError):
     """The requested device cannot be used on this machine."""
 
 
+SMALL_SYSTEM = 10_000  #: particles below which OpenMP's cheap thread wake-up wins
+_layer_chosen = False
+
+
+def prefer_threading_layer(n_particles: int) -> None:
+    """Choose numba's CPU threading layer for a system of ``n_particles`` (first call
+    wins; an explicit NUMBA_THREADING_LAYER(_PRIORITY) in the environment always wins).
+
+    Measured on 2 vCPUs, numba 0.68: OpenMP wakes its threads for a parallel loop in ~3 us,
+    TBB in ~20 us, so small, launch-bound systems run faster on OpenMP (the 3000-particle
+    default case: 62 vs 77-90 s per simulated second); TBB balances the uneven particle
+    work of large systems better (20 000-particle bed: 3.0 vs 2.8 M particle-steps/s).
+    Must happen before the first parallel loop (``numba.set_num_threads`` starts the pool).
+    """
+    global _layer_chosen
+    if _layer_chosen or os.environ.get("NUMBA_THREADING_LAYER") or \
+            os.environ.get("NUMBA_THREADING_LAYER_PRIORITY"):
+        return
+    import numba
+
+    small = ["omp", "tbb", "workqueue"]
+    large = ["tbb", "omp", "workqueue"]
+    numba.config.THREADING_LAYER_PRIORITY = small if n_particles < SMALL_SYSTEM else large
+    _layer_chosen = True
+
+
 def cudasim_enabled() -> bool:
     """True when numba's CUDA simulator is switched on for this process."""
     return os.environ.get("NUMBA_ENABLE_CUDASIM", "0") == "1"
@@ -124,12 +150,7 @@ def get_backend(device: str = "auto", threads: int | None = None) -> Backend:
     if device == "cpu":
         import numba
 
-        if not (os.environ.get("NUMBA_THREADING_LAYER") or os.environ.get("NUMBA_THREADING_LAYER_PRIORITY")):
-            # OpenMP wakes its threads for a parallel loop in ~3 us, TBB in ~20 us (2-vCPU
-            # VM, numba 0.68): a DEM step launches ~10 loops, and on the 3000-particle
-            # default case that is 53 vs 65-80 s per simulated second.  Must be set
-            # before the first parallel launch (set_num_threads starts the pool).
-            numba.config.THREADING_LAYER_PRIORITY = ["omp", "tbb", "workqueue"]
+        prefer_threading_layer(0)  # unless a caller chose for its system size already
         n = threads or numba.config.NUMBA_NUM_THREADS
         numba.set_num_threads(int(n))
         # hand out prange iterations in chunks: particle work is very uneven (a dense

@@ -18,11 +18,13 @@ def run_coupled_benchmark(case_path, steps: int = 2000, device: str = "auto",
                           threads: int | None = None, warmup: int = 100) -> dict:
     """Time ``steps`` coupled steps of the case at ``case_path``; returns the JSON-ready dict."""
     from ..backend import get_backend
+    from ..backend.device import prefer_threading_layer
     from ..simulation import Simulation
 
+    case = load_case(case_path)
+    prefer_threading_layer(sum(b.count for b in case.particles))
     get_backend(device, threads)  # sets the thread count the run will use
 
-    case = load_case(case_path)
     if case.gas is None:
         raise ValueError(f"{case_path}: not a coupled case (no [gas] section)")
     case.output.vtk = False

@@ -65,6 +65,9 @@ def bed_positions(n: int, spec: BedSpec, rng: np.random.Generator):
 
 def make_bed(n: int, spec: BedSpec, device: str = "auto", threads: int | None = None, seed: int = 1):
     """Build the benchmark model, state and solver (also used by tests)."""
+    from ..backend.device import prefer_threading_layer
+
+    prefer_threading_layer(n)
     be = get_backend(device, threads)
     rng = np.random.default_rng(seed)
     pos, lo, hi = bed_positions(n, spec, rng)

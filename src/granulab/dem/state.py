@@ -14,15 +14,15 @@ mass, inertia   (N,)         [kg], [kg m^2] (solid sphere: 2/5 m r^2)
 material        (N,) int32   material index into the pair table
 fixed           (N,) int8    1 = not integrated
 pid             (N,) int64   stable particle id (survives re-sorting and removal)
-coll            (N, 17)      particle-particle collisions: count, sum impact speed [m/s],
+coll            (N, 17) f32  particle-particle collisions: count, sum impact speed [m/s],
                              counts per impact-speed bin (dem.forces.COLL_BINS log bins),
                              owned pair contacts now: number, sum |F_n|, sum |F_t| [N]
 liquid          (N,)         liquid mass on the particle [kg] (spray issues)
 temperature     (N,)         [K] (heat transfer issue)
-residence       (N, 4)       spray-zone accumulators: time inside [s], exits, first entry,
-                             last exit [s] (:mod:`granulab.spray.tracker`)
-spray           (N, 3)       liquid received [kg] (cumulative), spray hits (droplets or
-                             spray events), wetted surface fraction phi [-]
+residence       (N, 4)       with a spray only (:meth:`add_array`): spray-zone time inside
+                             [s], exits, first entry, last exit [s] (:mod:`granulab.spray`)
+spray           (N, 3)       with a spray only: liquid received [kg] (cumulative), spray
+                             hits (droplets or spray events), wetted surface fraction [-]
 hist_w          (N, n_w, H)  particle-wall tangential (+ rolling) spring
 touch_w         (N, n_w)     int8 particle-wall contact flag
 wall_tally      (N, n_w, 4)  per wall: impacts, sum impact speed, current normal and
@@ -66,8 +66,7 @@ class ParticleState:
             setattr(self, name, xp.zeros(n))
         for name, dt in FIELDS_INT.items():
             setattr(self, name, xp.zeros(n, dtype=dt))
-        self.coll = xp.zeros((n, COLL_WIDTH))
-        self.residence = xp.zeros((n, 4))
+        self.coll = xp.zeros((n, COLL_WIDTH), dtype=np.float32)  # counts exact to 2^24
         nw = max(n_walls, 1)
         self.hist_w = xp.zeros((n, nw, history_width))
         self.touch_w = xp.zeros((n, nw), dtype=np.int8)
@@ -76,7 +75,6 @@ class ParticleState:
         self.slot_tri = xp.full((n, ns), -1, dtype=np.int32)
         self.hist_m = xp.zeros((n, ns, history_width))
         self.wall_near = xp.zeros(n, dtype=np.int64)
-        self.spray = xp.zeros((n, 3))
         self._extra: dict[str, tuple[tuple[int, ...], object, float]] = {}
         self.contacts = NeighborList(backend, n, history_width, skin, resort_every)
         self.time = 0.0
@@ -84,7 +82,7 @@ class ParticleState:
 
     # --- per-particle array bookkeeping ---------------------------------------------
     def particle_array_names(self) -> list[str]:
-        return [*FIELDS_3, *FIELDS_1, *FIELDS_INT, "coll", "residence", "spray", "hist_w",
+        return [*FIELDS_3, *FIELDS_1, *FIELDS_INT, "coll", "hist_w",
                 "touch_w", "wall_tally", "slot_tri", "hist_m", "wall_near", *self._extra]
 
     def add_array(self, name: str, shape: tuple[int, ...] = (), dtype=np.float64,

@@ -72,6 +72,8 @@ class SprayProcess:
         self.be = backend
         self.model = sp.model
         self.every = int(sp.deposit_every)
+        state.add_array("residence", (4,))  # zone time, exits, first entry, last exit
+        state.add_array("spray", (3,))      # liquid received, hits, wetted fraction
         self.zone = zone_from_spec(sp.zone, case)
         self.zone_volume = self.zone.volume()
         self.tracker = ZoneTracker(self.zone, state) if sp.track or sp.model == "zone" else None

@@ -100,6 +100,18 @@ def aabb_cell_keys_body(k, near, x, radius, lo, inv_cell, dims, pad, m, keys):
                 s += 1
 
 
+@physics
+def dda_axis(d, lo_a, i_a, cell, o_a):
+    """One axis of the 3-D DDA (Amanatides & Woo 1987): for a ray component d from o_a in
+    cell i_a of a grid starting at lo_a with edge ``cell`` [m], the step (-1, 0, 1), the
+    ray parameter of the next cell boundary and the parameter per cell."""
+    if d > 0.0:
+        return 1, (lo_a + (i_a + 1) * cell - o_a) / d, cell / d
+    if d < 0.0:
+        return -1, (lo_a + i_a * cell - o_a) / d, -cell / d
+    return 0, math.inf, math.inf
+
+
 @kernel
 def ray_walk_body(q, origin, dirs, t_max, lo, cell, dims, cell_start, cell_particles, x,
                   radius, mode, out_start, out_j, counts, hit, t_hit):
@@ -121,39 +133,9 @@ def ray_walk_body(q, origin, dirs, t_max, lo, cell, dims, cell_start, cell_parti
     ix = min(max(int(math.floor((ox - lo[0]) * inv)), 0), dims[0] - 1)
     iy = min(max(int(math.floor((oy - lo[1]) * inv)), 0), dims[1] - 1)
     iz = min(max(int(math.floor((oz - lo[2]) * inv)), 0), dims[2] - 1)
-    sx = 0
-    sy = 0
-    sz = 0
-    nx = math.inf
-    ny = math.inf
-    nz = math.inf
-    ddx = math.inf
-    ddy = math.inf
-    ddz = math.inf
-    if dx > 0.0:
-        sx = 1
-        nx = (lo[0] + (ix + 1) * cell - ox) / dx
-        ddx = cell / dx
-    elif dx < 0.0:
-        sx = -1
-        nx = (lo[0] + ix * cell - ox) / dx
-        ddx = -cell / dx
-    if dy > 0.0:
-        sy = 1
-        ny = (lo[1] + (iy + 1) * cell - oy) / dy
-        ddy = cell / dy
-    elif dy < 0.0:
-        sy = -1
-        ny = (lo[1] + iy * cell - oy) / dy
-        ddy = -cell / dy
-    if dz > 0.0:
-        sz = 1
-        nz = (lo[2] + (iz + 1) * cell - oz) / dz
-        ddz = cell / dz
-    elif dz < 0.0:
-        sz = -1
-        nz = (lo[2] + iz * cell - oz) / dz
-        ddz = -cell / dz
+    sx, nx, ddx = dda_axis(dx, lo[0], ix, cell, ox)
+    sy, ny, ddy = dda_axis(dy, lo[1], iy, cell, oy)
+    sz, nz, ddz = dda_axis(dz, lo[2], iz, cell, oz)
     best_t = math.inf
     best_j = -1
     c = 0
