@@ -2,7 +2,6 @@
 exchange, implicit drag in the kicks, inlet schedules, exact restart of a coupled run."""
 from __future__ import annotations
 
-import math
 
 import numpy as np
 import pytest
@@ -15,6 +14,7 @@ from granulab.coupling.drag import ergun_pressure_gradient, terminal_velocity
 from granulab.dem.insertion import random_pack
 from granulab.dem.integrator import drag_half_kick
 from granulab.geometry.regions import BoxRegion
+from cudasim_setup import run_cpu_and_cudasim
 
 RHO_P = 2500.0  # dem_setup's particle density [kg/m^3]
 
@@ -183,10 +183,6 @@ def test_coupled_run_resumes_bit_identically(tmp_path):
 
 @pytest.mark.cudasim
 def test_exchange_kernel_cpu_and_cuda_simulator_agree():
-    import json
-    import os
-    import subprocess
-    import sys
 
     code = """
 import json, numpy as np
@@ -204,12 +200,7 @@ outs = [be.asarray(a) for a in (beta, ug, f, ep)]
 gas_to_particle_body(be, n, *args, 2, 1.2, 1.8e-5, 8e-4, 1, 1, *outs)
 print(json.dumps([np.asarray(be.to_host(a)).tolist() for a in outs]))
 """
-    res = {}
-    for sim in ("0", "1"):
-        env = dict(os.environ, NUMBA_ENABLE_CUDASIM=sim)
-        p = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=300)
-        assert p.returncode == 0, p.stderr[-2000:]
-        res[sim] = json.loads(p.stdout.strip().splitlines()[-1])
+    res = dict(zip(("0", "1"), run_cpu_and_cudasim(code, timeout=300)))
     for a, b in zip(res["0"], res["1"]):
         np.testing.assert_allclose(a, b, rtol=1e-12, atol=0)
     assert np.all(np.asarray(res["0"][0]) > 0.0)
@@ -219,10 +210,6 @@ print(json.dumps([np.asarray(be.to_host(a)).tolist() for a in outs]))
 def test_coupled_steps_cpu_and_cuda_simulator_agree(tmp_path):
     # 40 particles in a 3 x 3 x 6 gas grid, 30 DEM steps with 3 gas steps: every coupling
     # kernel and array operation on the CUDA path (simulator) gives the CPU's numbers.
-    import json
-    import os
-    import subprocess
-    import sys
 
     code = f"""
 import json, numpy as np
@@ -243,12 +230,7 @@ out = {{k: be.to_host(getattr(sim.state, k))[o].tolist() for k in ("x", "v", "u_
 out["gas_vel"] = be.to_host(sim.gas.vel).tolist()
 print(json.dumps(out))
 """
-    res = {}
-    for sim in ("0", "1"):
-        env = dict(os.environ, NUMBA_ENABLE_CUDASIM=sim)
-        p = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=600)
-        assert p.returncode == 0, p.stderr[-3000:]
-        res[sim] = json.loads(p.stdout.strip().splitlines()[-1])
+    res = dict(zip(("0", "1"), run_cpu_and_cudasim(code, timeout=600)))
     for k in ("x", "v", "u_gas", "drag_beta", "gas_vel"):
         a, b = np.asarray(res["0"][k]), np.asarray(res["1"][k])
         np.testing.assert_allclose(b, a, rtol=1e-9, atol=1e-12 * max(np.abs(a).max(), 1e-30)), k

@@ -4,11 +4,7 @@ creation rate, restart, no tunnelling, CPU vs CUDA simulator.
 """
 from __future__ import annotations
 
-import json
 import math
-import os
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -27,6 +23,7 @@ from granulab.spray.droplet_physics import (
     trilinear_cell_centred,
     wall_segment_entry,
 )
+from cudasim_setup import run_cpu_and_cudasim
 from granulab.spray.liquid import wetted_fraction_after
 from granulab.spray.droplets import (
     FATE_LOST,
@@ -386,13 +383,7 @@ out = {"liq": be.to_host(liq).tolist(), "spr": be.to_host(spr).tolist(),
        "t": ev["t_removed"].tolist(), "ex": ev["x"].tolist(), "ledger": sp.ledger()}
 print(json.dumps(out))
 """
-    res = {}
-    for sim in ("0", "1"):
-        env = dict(os.environ, NUMBA_ENABLE_CUDASIM=sim)
-        p = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
-                           timeout=300)
-        assert p.returncode == 0, p.stderr[-3000:]
-        res[sim] = json.loads(p.stdout.strip().splitlines()[-1])
+    res = dict(zip(("0", "1"), run_cpu_and_cudasim(code, timeout=300)))
     a, b = res["0"], res["1"]
     assert a["fate"] == b["fate"] and a["ledger"] == b["ledger"]  # same events, same order
     for k in ("liq", "spr", "ax", "av", "t", "ex"):

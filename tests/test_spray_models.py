@@ -2,11 +2,7 @@
 region"), ray casting (003 section 3.4), wetted-fraction bookkeeping (000 phi)."""
 from __future__ import annotations
 
-import json
 import math
-import os
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -23,6 +19,7 @@ from granulab.spray.liquid import (
 )
 from granulab.spray.nozzle_zone import NozzleZoneSpray, level_areas
 from granulab.spray.raycast import RaycastSpray, cone_rays, ray_sphere_entry
+from cudasim_setup import run_cpu_and_cudasim
 
 RHO_L = 1000.0  # kg/m^3
 DOWN = (0.0, 0.0, -1.0)
@@ -367,12 +364,7 @@ res = RaycastSpray([nz], be, all_hits=True).cast(0, be.asarray(x), be.asarray(r)
 out["cast"] = [be.to_host(a).tolist() for a in (res.hit, res.t_hit, res.start, res.j)]
 print(json.dumps(out))
 """
-    res = {}
-    for sim in ("0", "1"):
-        env = dict(os.environ, NUMBA_ENABLE_CUDASIM=sim)
-        p = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=300)
-        assert p.returncode == 0, p.stderr[-2000:]
-        res[sim] = json.loads(p.stdout.strip().splitlines()[-1])
+    res = dict(zip(("0", "1"), run_cpu_and_cudasim(code, timeout=300)))
     cpu, sim = res["0"], res["1"]
     for a, b in zip(cpu["cast"], sim["cast"]):
         np.testing.assert_array_equal(a, b)  # integer hits; same float operations

@@ -9,6 +9,7 @@ import pytest
 
 from granulab.backend import get_backend
 from granulab.coupling.voidfraction import VoidFraction, divided_sample_offsets
+from cudasim_setup import run_cpu_and_cudasim
 
 H = 1e-3
 
@@ -89,10 +90,6 @@ def test_gas_fraction_bounds_and_unknown_model():
 
 @pytest.mark.cudasim
 def test_weights_kernel_cpu_and_cuda_simulator_agree():
-    import json
-    import os
-    import subprocess
-    import sys
 
     code = """
 import json, numpy as np
@@ -107,12 +104,7 @@ for m in ("centre", "divided", "smoothed"):
     out[m] = [np.asarray(vf.cell).tolist(), np.asarray(vf.weight).tolist()]
 print(json.dumps(out))
 """
-    res = {}
-    for sim in ("0", "1"):
-        env = dict(os.environ, NUMBA_ENABLE_CUDASIM=sim)
-        p = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=300)
-        assert p.returncode == 0, p.stderr[-2000:]
-        res[sim] = json.loads(p.stdout.strip().splitlines()[-1])
+    res = dict(zip(("0", "1"), run_cpu_and_cudasim(code, timeout=300)))
     for m in ("centre", "divided", "smoothed"):
         assert res["0"][m][0] == res["1"][m][0]
         np.testing.assert_allclose(res["0"][m][1], res["1"][m][1], rtol=1e-12, atol=0)
