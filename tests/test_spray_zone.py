@@ -177,3 +177,35 @@ def test_compartment_probe_counts_transfers_and_collision_frequency():
     nb = 5 / 3
     assert s["compartments"]["bottom"]["mean_particles"] == pytest.approx(nb)
     assert s["compartments"]["bottom"]["collision_frequency"] == pytest.approx(1.0 / (nb ** 2 * 0.02))
+
+
+@pytest.mark.cudasim
+def test_zone_tracker_kernel_cpu_and_cuda_simulator_agree():
+    # 50 particles on straight random paths through a Fig.-8-like revolved polygon,
+    # 200 steps of the tracker kernel: same flags, accumulated times, slots on both targets
+    from cudasim_setup import run_cpu_and_cudasim
+
+    code = """
+import json, numpy as np
+from granulab.backend import get_backend
+from granulab.spray import REVOLVED, SprayZone
+from granulab.spray.tracker import zone_track_body
+be = get_backend("auto")
+zone = SprayZone(REVOLVED, [0, 0, 0.3], [0, 0, -1], [[0, 0], [0.02, 0.0], [0.06, 0.1], [0.05, 0.2], [0, 0.25]])
+rng = np.random.default_rng(7)
+n, dt = 50, 1e-3
+x0 = rng.uniform(-0.08, 0.08, (n, 3)) + [0, 0, 0.15]
+v = rng.normal(0, 0.3, (n, 3))
+arrs = [be.asarray(a) for a in (np.zeros(n, np.int8), np.zeros((n, 3)), np.zeros((n, 4)),
+                                np.zeros((n, 4, 8)), np.zeros(n, np.int32), np.zeros((n, 4)))]
+zp = be.asarray(zone.to_params())
+for k in range(200):
+    x = be.asarray(x0 + v * (k + 1) * dt)
+    zone_track_body(be, n, x, zp, k * dt, dt, 48, *arrs)
+out = [np.nan_to_num(np.asarray(be.to_host(a), dtype=float), nan=-1.0).tolist() for a in arrs]
+print(json.dumps(out))
+"""
+    cpu, sim = run_cpu_and_cudasim(code)
+    for a, b in zip(cpu, sim):
+        np.testing.assert_allclose(b, a, rtol=1e-13, atol=0)
+    assert np.sum(np.asarray(cpu[4])) >= 5  # completed passes were recorded
