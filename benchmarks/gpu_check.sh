@@ -38,3 +38,17 @@ timeout 200 python3 -m granulab.cli bench dem --particles 200000 --steps 50 --de
 for dev in cuda cpu; do
   timeout 200 python3 -m granulab.cli bench coupled fluidisation/bubbling_pseudo2d --steps 1000 --device $dev | tee -a "$OUT/gpu_check.jsonl"
 done
+# the default main job (top-spray apparatus, gas, spray tracking) on the GPU, 0.05 s:
+# its spray-zone and collision statistics next to the CPU's (issue 6)
+for dev in cuda cpu; do
+  timeout 240 python3 -m granulab.cli run default --device $dev --until 0.05 --out "/tmp/gk_default_$dev" >/dev/null 2>&1
+  python3 - "$dev" <<'PY' 2>&1 | tee -a "$OUT/gpu_check.jsonl"
+import json, sys
+from granulab.analysis.run_analysis import analyze
+dev = sys.argv[1]
+d = analyze(f"/tmp/gk_default_{dev}")
+z = d.get("spray_zone", {})
+print(json.dumps({"check": "default_case_statistics", "device": dev, "passes": z.get("n_passes"),
+                  "tau_mean": z.get("tau_alpha_mean"), "pp_collisions": d.get("collisions", {}).get("pp_collisions")}))
+PY
+done
