@@ -396,7 +396,6 @@ class Simulation:
         return RunSummary(self.out_dir, st.time, st.step_count, el,
                           st.n * (st.step_count - steps0) / max(el, 1e-9), interrupted)
 
-
     def write_report(self) -> Path | None:
         """(Re)write ``analysis.json`` and ``report.html``; a failure is logged, never
         fatal to the run."""

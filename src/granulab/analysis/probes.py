@@ -25,7 +25,7 @@ import math
 import numpy as np
 
 from ..dem.forces import (COLL_BINS, COLL_BINS_PER_DECADE, COLL_V_MIN, CT_COUNT, CT_HIST, CT_NOW,
-                          WT_FORCE, WT_IMPACT_SPEED, WT_IMPACTS, WT_TFORCE)
+                          CT_SPEED, WT_FORCE, WT_IMPACT_SPEED, WT_IMPACTS, WT_TFORCE)
 from ..errors import CaseError
 
 
@@ -128,16 +128,19 @@ class CompartmentProbe:
         pid = to_host(state.pid)
         if len(pid) == 0:
             return
-        x, v, coll = to_host(state.x), to_host(state.v), to_host(state.coll)
+        xp = backend.xp
+        # to the host: positions (the regions are host-side), speeds and the counters used
+        x = to_host(state.x)
+        speed = to_host(xp.sqrt(xp.sum(state.v * state.v, axis=1)))
+        coll = to_host(state.coll[:, :CT_HIST + COLL_BINS])
         comp = self.assign(x)
         order = np.argsort(pid, kind="stable")
-        pid, comp, coll = pid[order], comp[order], coll[order]
-        speed = np.linalg.norm(v[order], axis=1)
+        pid, comp, coll, speed = pid[order], comp[order], coll[order], speed[order]
         K1 = len(self.names) + 1
         self.particle_time += np.bincount(comp, minlength=K1) * self.interval
         self.speed_sum += np.bincount(comp, weights=speed, minlength=K1)
         if hasattr(state, "w"):
-            omega = np.linalg.norm(to_host(state.w)[order], axis=1)
+            omega = to_host(xp.sqrt(xp.sum(state.w * state.w, axis=1)))[order]
             self.omega_sum += np.bincount(comp, weights=omega, minlength=K1)
         prev = self._prev
         if prev is not None:
@@ -228,33 +231,35 @@ class ContactProbe:
         self.last = None  # cumulative impact counters at the latest sample
 
     def sample(self, state, backend) -> None:
-        h = backend.to_host
+        """One sample: reductions on the device, a few numbers to the host."""
         if state.n == 0:
             return
-        coll = h(state.coll)
-        self.sums[0] += [coll[:, CT_NOW].sum(), coll[:, CT_NOW + 1].sum(), coll[:, CT_NOW + 2].sum()]
+        xp, h = backend.xp, backend.to_host
+        coll = state.coll
+        self.sums[0] += h(xp.sum(coll[:, CT_NOW:CT_NOW + 3].astype(np.float64), axis=0))
         nw = len(self.wall_type)
-        per_particle = np.zeros(state.n)
+        per_particle = xp.zeros(state.n, dtype=np.int64)
+        impacts = {"pp": tuple(float(a) for a in h(xp.sum(coll[:, CT_COUNT:CT_SPEED + 1]
+                                                           .astype(np.float64), axis=0)))}
         if nw:
-            tally = h(state.wall_tally)[:, :nw].astype(np.float64)
+            tally = state.wall_tally[:, :nw]
             touching = tally[:, :, WT_FORCE] > 0.0
-            for t in (1, 2):
-                sel = self.wall_type == t
-                if sel.any():
-                    self.sums[t] += [touching[:, sel].sum(), tally[:, sel, WT_FORCE].sum(),
-                                     tally[:, sel, WT_TFORCE].sum()]
-            per_particle += touching.sum(axis=1)
-        touch, start = h(state.contacts.touch), h(state.contacts.start)
-        if touch.size and start.size == state.n + 1:
-            flagged = np.concatenate([[0], np.cumsum(touch != 0)])
-            per_particle += flagged[start[1:]] - flagged[start[:-1]]
-        self.partners += np.bincount(np.minimum(per_particle.astype(np.int64), self.MAX_PARTNERS),
-                                     minlength=self.MAX_PARTNERS + 1)
-        impacts = {"pp": (float(coll[:, CT_COUNT].sum()), float(coll[:, 1].sum()))}
-        if nw:
+            per_particle += xp.sum(touching, axis=1)
             for t, name in ((1, "wall"), (2, "rotor")):
-                sel = self.wall_type == t
-                impacts[name] = (float(tally[:, sel, WT_IMPACTS].sum()), float(tally[:, sel, WT_IMPACT_SPEED].sum()))
+                sel = np.nonzero(self.wall_type == t)[0]
+                if sel.size:
+                    sub = tally[:, sel].astype(np.float64)
+                    n_touch = float(xp.count_nonzero(touching[:, sel]))
+                    fn, ft, cnt, vsum = h(xp.sum(sub[:, :, [WT_FORCE, WT_TFORCE, WT_IMPACTS,
+                                                            WT_IMPACT_SPEED]], axis=(0, 1)))
+                    self.sums[t] += [n_touch, fn, ft]
+                    impacts[name] = (float(cnt), float(vsum))
+        nl = state.contacts
+        if nl.touch.size and nl.start.shape[0] == state.n + 1:
+            flagged = xp.concatenate([xp.zeros(1, dtype=np.int64), xp.cumsum(nl.touch != 0)])
+            per_particle += flagged[nl.start[1:]] - flagged[nl.start[:-1]]
+        self.partners += h(xp.bincount(xp.minimum(per_particle, self.MAX_PARTNERS),
+                                       minlength=self.MAX_PARTNERS + 1))
         self.last = {"impacts": impacts, "particles": int(state.n), "time": float(state.time)}
         self.samples += 1
 

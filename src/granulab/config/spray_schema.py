@@ -81,7 +81,7 @@ class SpraySection(Strict):
     droplets: DropletSpec | None = Field(None, description="droplets model: the droplet phase")
     deposit_every: int = Field(1, ge=1, le=10_000, description="DEM steps between deposition "
                                "calls (each deposits the liquid of its interval)")
-    film_thickness: Positive = Field(60e-6, description="nozzle_zone / raycast: liquid film "
+    film_thickness: Positive = Field(60e-6, description="zone / nozzle_zone / raycast: liquid film "
                                      "thickness for the wetted area m / (rho_l h_f) [m] (000: h_m ~ 60 um)")
     all_hits: bool = Field(False, description="raycast: count every particle a ray crosses as sprayed (mass to the first)")
 

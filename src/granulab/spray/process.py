@@ -10,7 +10,9 @@ Deposition models (registry :data:`DEPOSITION_MODELS`, keyword ``spray.model``):
 * ``none``: residence tracking only;
 * ``zone``: the liquid mass flow M is shared, every step, by the particles inside the
   zone in proportion to their cross-section, dm_i = M dt pi r_i^2 / sum_zone pi r_j^2
-  (the spray-domain idea of Suzzi et al. 2012 / Fries et al. 2011 cited in 004 §1);
+  (the spray-domain idea of Suzzi et al. 2012 / Fries et al. 2011 cited in 004 §1),
+  booked like the other models (a spray event per step, wetted fraction from the film
+  footprint, :func:`~granulab.spray.liquid.book_deposit`);
   with no particle in the zone the step's liquid is overspray;
 * ``nozzle_zone``: level-wise shadowing in the nozzle cone (000, :mod:`.nozzle_zone`);
 * ``raycast``: rays from a point nozzle, first particle hit (003 §3.4, :mod:`.raycast`);
@@ -27,13 +29,15 @@ import math
 
 import numpy as np
 
+from ..config.spray_schema import SPRAY_MODELS
 from ..errors import CaseError
+from .liquid import book_deposit
 from .tracker import ZoneTracker
 from .zone import EXTRUDED, REVOLVED, SprayZone
 
 log = logging.getLogger(__name__)
 
-DEPOSITION_MODELS = ("none", "zone", "nozzle_zone", "raycast", "droplets")
+DEPOSITION_MODELS = SPRAY_MODELS
 
 
 def zone_from_spec(spec, case, key: str = "spray.zone") -> SprayZone:
@@ -66,8 +70,6 @@ class SprayProcess:
 
     def __init__(self, case, state, backend, walls=None):
         sp = case.spray
-        self.case = case
-        self.spec = sp
         self.state = state
         self.be = backend
         self.model = sp.model
@@ -78,6 +80,7 @@ class SprayProcess:
         self.zone_volume = self.zone.volume()
         self.tracker = ZoneTracker(self.zone, state) if sp.track or sp.model == "zone" else None
         self.mass_flow = float(sp.mass_flow) if sp.model == "zone" else 0.0
+        self.liquid_density, self.film_thickness = float(sp.liquid_density), float(sp.film_thickness)
         self.ledger = {"sprayed": 0.0, "on_particles": 0.0, "overspray": 0.0}
         self.continuous = None
         self.droplets: list = []
@@ -168,14 +171,15 @@ class SprayProcess:
         if st.n == 0:
             self.ledger["overspray"] += m
             return
-        a = xp.where(self.tracker.inside(), st.radius * st.radius, 0.0)
+        inside = self.tracker.inside()
+        a = xp.where(inside, st.radius * st.radius, 0.0)
         total = float(xp.sum(a))
         if total <= 0.0:
             self.ledger["overspray"] += m
             return
-        dm = a * (m / total)
-        st.liquid += dm
-        st.spray[:, 0] += dm
+        # liquid, received mass, spray events and wetted fraction as the other models book them
+        book_deposit(self.be, a * (m / total), inside.astype(np.int8), st.radius, st.liquid,
+                     st.spray, self.liquid_density, self.film_thickness)
         self.ledger["on_particles"] += m
 
     # ------------------------------------------------------------------ collection
