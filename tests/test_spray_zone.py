@@ -111,6 +111,14 @@ def test_zone_deposition_shares_the_mass_flow_and_conserves_it(tmp_path):
     assert led["overspray"] == 0.0
     np.testing.assert_allclose(liq[:2], 0.5 * led["on_particles"], rtol=1e-12)
     assert liq[2] == 0.0
+    # booked like the other models: one spray event per step in the zone, and the wetted
+    # fraction of a film footprint m / (rho_l h_f) (defaults 1000 kg/m^3, 60 um) composed
+    # over the steps: phi = 1 - exp(-sum a / (4 pi r^2)) (the update is additive in a)
+    spray = sim.backend.to_host(sim.state.spray)[np.argsort(sim.backend.to_host(sim.state.pid))]
+    assert spray[:2, 1].tolist() == [steps, steps] and spray[2, 1] == 0.0
+    r = 1e-2
+    phi = 1.0 - np.exp(-(liq[:2] / (1000.0 * 60e-6)) / (4 * np.pi * r * r))
+    np.testing.assert_allclose(spray[:2, 2], phi, rtol=1e-9)
     assert liq.sum() == pytest.approx(led["on_particles"], rel=1e-12)
 
 
