@@ -165,7 +165,7 @@ class ZoneTracker:
         st.zone_count[idx] = 0
         self.dropped += int(np.sum(np.maximum(count - SLOTS, 0)))
         kept = np.minimum(count, SLOTS)
-        rows = np.concatenate([slots[k, :kept[k]] for k in range(len(kept))])
+        rows = slots[np.arange(SLOTS)[None, :] < kept[:, None]]  # (P, SLOT_WIDTH), particle order
         pids = np.repeat(pid, kept)
         order = np.lexsort((pids, rows[:, 1]))
         rows, pids = rows[order], pids[order]
