@@ -1,6 +1,6 @@
 """Alternating best-of-N series: granulab vs LIGGGHTS on the identical dense bed.
 
-    python benchmarks/bench_dem_series.py --particles 20000 --steps 1000 --repeats 3
+    python benchmarks/bench_dem_series.py --particles 20000 --steps 1000 --repeats 3 [--threads 1]
 
 Prints one JSON line per run and a final summary line with the best of each and the
 ratio, plus the load average before and after (timings on a loaded machine mean little).
@@ -19,13 +19,15 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=1000)
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--device", default="cpu")
+    ap.add_argument("--threads", type=int, default=0,
+                    help="granulab threads = LIGGGHTS MPI ranks (default: all cores)")
     a = ap.parse_args()
     spec = BedSpec()
-    procs = os.cpu_count() or 1
+    procs = a.threads or os.cpu_count() or 1
     best_g, best_l = 0.0, 0.0
     load0 = os.getloadavg()
     for rep in range(a.repeats):
-        g = run_dem_benchmark(a.particles, a.steps, a.device, spec=spec)
+        g = run_dem_benchmark(a.particles, a.steps, a.device, threads=procs, spec=spec)
         best_g = max(best_g, g["particle_steps_per_s"])
         print(json.dumps({"run": rep, "code": "granulab", **g}), flush=True)
         r = run_liggghts_bed(a.particles, a.steps, spec, procs)

@@ -63,9 +63,10 @@ def test_elastic_frictionless_gas_conserves_energy():
 
 
 def _brute_pairs(x, r, skin):
+    """Every pair (i, j), i < j, closer than r_i + r_j + skin (O(N^2))."""
     d = np.linalg.norm(x[:, None, :] - x[None, :, :], axis=-1)
     cut = r[:, None] + r[None, :] + skin
-    ii, jj = np.nonzero((d < cut) & ~np.eye(len(x), dtype=bool))
+    ii, jj = np.nonzero((d < cut) & np.triu(np.ones((len(x), len(x)), dtype=bool), 1))
     return set(zip(ii.tolist(), jj.tolist()))
 
 
@@ -82,11 +83,21 @@ def test_cell_list_equals_brute_force(resort):
     if resort:
         x, r = x[order], r[order]
     nl.finish_build(x, r, order, resort)
-    got = set()
+    got = []
     for i in range(n):
         for k in range(nl.start[i], nl.start[i + 1]):
-            got.add((i, int(nl.j[k])))
-    assert got == _brute_pairs(x, r, skin)
+            got.append((i, int(nl.j[k])))
+    assert len(got) == len(set(got))  # each pair once
+    assert set(got) == _brute_pairs(x, r, skin)
+    # the incoming list: for every particle, exactly the slots whose partner it is, in
+    # slot order
+    owner = np.repeat(np.arange(n), np.diff(nl.start))
+    for j in range(n):
+        slots = nl.in_k[nl.in_start[j]:nl.in_start[j + 1]]
+        assert np.all(np.diff(slots) > 0)
+        assert np.all(nl.j[slots] == j)
+        assert set(slots.tolist()) == set(np.nonzero(nl.j == j)[0].tolist())
+        assert np.all(owner[slots] < j)
 
 
 def test_history_survives_rebuild_and_resort():
@@ -146,3 +157,73 @@ def test_cpu_and_cuda_simulator_agree():
     for k in ("x", "v", "w"):
         scale = np.abs(cpu[k]).max()
         assert np.abs(cpu[k] - sim[k]).max() <= 1e-10 * scale, k
+
+
+@pytest.mark.parametrize("rolling", ["constant_torque", "epsd"])
+def test_pair_shares_reach_the_partner(rolling):
+    # isolated pairs of unequal spheres with random overlaps, velocities and spins: the
+    # partner gathers exactly the opposite force (Newton's third law to the bit) and the
+    # torques of a pair add up to -(R_a + R_b) n x F_t (the rolling torques cancel), over
+    # steps with rebuilds and a re-sort in between
+    rng = np.random.default_rng(3)
+    n_pairs = 40
+    ra = rng.uniform(0.5e-3, 1.5e-3, n_pairs)
+    rb = rng.uniform(0.5e-3, 1.5e-3, n_pairs)
+    centre = rng.permutation(np.arange(n_pairs))[:, None] * np.array([0.02, 0.0, 0.0])
+    u = rng.normal(size=(n_pairs, 3))
+    u /= np.linalg.norm(u, axis=1, keepdims=True)
+    gap = (ra + rb) * (1.0 - rng.uniform(1e-3, 1e-2, n_pairs))  # overlapping
+    pos = np.concatenate([centre, centre + gap[:, None] * u])
+    radii = np.concatenate([ra, rb])
+    vel = rng.normal(scale=0.05, size=(2 * n_pairs, 3))
+    om = rng.normal(scale=20.0, size=(2 * n_pairs, 3))
+    model, st, sol = make_system(pos, radii, friction=0.4, rolling_friction=0.05,
+                                 rolling=rolling, velocities=vel, omegas=om, skin=2e-5)
+    st.contacts.resort_every = 2
+    pid_a = np.arange(n_pairs)
+    for step in range(30):
+        if step % 5 == 4:
+            st.contacts.valid = False  # rebuild (history carried) next step
+        sol.step(st, 2e-7)
+        where = np.argsort(st.pid)  # current index of each particle id
+        a, b = where[pid_a], where[pid_a + n_pairs]
+        fa, fb = st.force[a], st.force[b]
+        assert np.array_equal(fa, -fb)
+        d = st.x[a] - st.x[b]
+        nrm = d / np.linalg.norm(d, axis=1, keepdims=True)
+        ft = fa - np.sum(fa * nrm, axis=1, keepdims=True) * nrm
+        expect = -(radii[pid_a] + radii[pid_a + n_pairs])[:, None] * np.cross(nrm, ft)
+        scale = np.max(np.abs(expect)) + 1e-300
+        assert np.max(np.abs(st.torque[a] + st.torque[b] - expect)) <= 1e-12 * scale
+    assert st.contacts.rebuilds > 3 and np.count_nonzero(st.contacts.touch) == n_pairs
+
+
+def test_checkpoint_of_the_full_list_loads_as_the_half_list():
+    # checkpoints written before the half list held both directions of every pair
+    # (owner slot: springs and flag; partner slot: last step's force share) and a mirror
+    # index; loading keeps the owner slots, so a restart continues with the same springs
+    rng = np.random.default_rng(11)
+    pos = rng.uniform(0.0, 6e-3, (60, 3))
+    model, st, sol = make_system(pos, 0.6e-3, friction=0.3, velocities=rng.normal(scale=0.02, size=(60, 3)))
+    for _ in range(20):
+        sol.step(st, 1e-6)
+    d = st.to_host()
+    start, j, hist, touch = d["nl_start"], d["nl_j"], d["nl_hist"], d["nl_touch"]
+    n = start.shape[0] - 1
+    owner = np.repeat(np.arange(n), np.diff(start))
+    # the old layout: every pair in both lists, sorted by (particle, partner)
+    rows = np.concatenate([np.stack([owner, j], 1), np.stack([j, owner], 1)])
+    full_hist = np.concatenate([hist, rng.normal(size=hist.shape)])  # partner slots: shares
+    full_touch = np.concatenate([np.minimum(touch, 1), np.minimum(touch, 1)])
+    order = np.lexsort((rows[:, 1], rows[:, 0]))
+    old = dict(d)
+    old["nl_j"] = rows[order, 1].astype(np.int32)
+    old["nl_hist"], old["nl_touch"] = full_hist[order], full_touch[order].astype(np.int8)
+    old["nl_start"] = np.concatenate([[0], np.cumsum(np.bincount(rows[:, 0], minlength=n))])
+    old["nl_mirror"] = np.zeros(len(order), dtype=np.int32)
+    st.load_host(old, st.time, st.step_count, True)
+    nl = st.contacts
+    assert np.array_equal(nl.start, start) and np.array_equal(nl.j, j)
+    assert np.array_equal(nl.hist, hist)
+    assert np.array_equal(nl.touch != 0, touch != 0)
+    assert np.array_equal(np.sort(nl.in_k), np.arange(len(j)))

@@ -172,8 +172,8 @@ class Simulation:
                 "max_speed": float(xp.max(speed)),
                 "bed_height": float(xp.max(st.x[:, 2] + st.radius)),
                 "mean_z": float(xp.mean(st.x[:, 2])),
-                # both slots of a touching pair are flagged: pairs = flagged slots / 2
-                "contacts": float(xp.count_nonzero(st.contacts.touch)) / 2 if st.contacts.touch.size else 0.0,
+                # touching pairs (the half list holds each pair once)
+                "contacts": float(xp.count_nonzero(st.contacts.touch)) if st.contacts.touch.size else 0.0,
                 "collisions": float(xp.sum(st.coll[:, 0])),
             })
             row.update({k: float(v) for k, v in self.flow.counters().items()})

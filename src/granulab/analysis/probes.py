@@ -254,10 +254,7 @@ class ContactProbe:
                                                             WT_IMPACT_SPEED]], axis=(0, 1)))
                     self.sums[t] += [n_touch, fn, ft]
                     impacts[name] = (float(cnt), float(vsum))
-        nl = state.contacts
-        if nl.touch.size and nl.start.shape[0] == state.n + 1:
-            flagged = xp.concatenate([xp.zeros(1, dtype=np.int64), xp.cumsum(nl.touch != 0)])
-            per_particle += flagged[nl.start[1:]] - flagged[nl.start[:-1]]
+        per_particle += state.contacts.partners()
         self.partners += h(xp.bincount(xp.minimum(per_particle, self.MAX_PARTNERS),
                                        minlength=self.MAX_PARTNERS + 1))
         self.last = {"impacts": impacts, "particles": int(state.n), "time": float(state.time)}

@@ -6,7 +6,12 @@ loads, calls pure physics functions and stores.  ``@kernel`` turns it into a
 
 * cpu:     an ``@njit(parallel=True, cache=True)`` wrapper with an outer ``prange`` whose
            loop body is the body function's own statements (pasted, not called: see
-           :func:`_inline_body_source`; a body with ``return`` is called instead);
+           :func:`_inline_body_source`; a body with ``return`` is called instead).  The
+           wrappers run without numba's reference counting (``_nrt=False``): a kernel
+           only reads and writes the arrays its caller holds, and with counting on,
+           every inlined physics function that takes an array increments and
+           decrements that array's shared counter once per call -- an atomic on one
+           cache line that all threads hit (the contact pass: two per contact);
 * cuda:    a ``@cuda.jit(cache=True)`` wrapper, one thread per index;
 * cudasim: the same CUDA wrapper under numba's simulator, calling the Python body.
 
@@ -38,20 +43,38 @@ _THREADS_PER_BLOCK = 128
 # microseconds of thread hand-off (milliseconds on a loaded machine), more than the work.
 # Results are identical either way (every index is computed independently).
 SERIAL_BELOW = int(os.environ.get("GRANULAB_SERIAL_BELOW", "2048"))
+# the same for *light* kernels (a few loads and stores per index, e.g. the integrator's
+# kicks): measured on 2 vCPUs, a 20 000-particle kick takes 0.12 ms serially and
+# 0.15 ms (OpenMP) to 0.30 ms (TBB) as a parallel loop
+LIGHT_SERIAL_BELOW = int(os.environ.get("GRANULAB_LIGHT_SERIAL_BELOW", "65536"))
 _lock = threading.Lock()
 _source_hash: str | None = None
 
 
-def physics(fn: Callable) -> Callable:
+_INLINE = os.environ.get("GRANULAB_INLINE_PHYSICS", "1") != "0"
+
+
+def physics(fn: Callable | None = None, *, inline: bool = False):
     """Mark a pure scalar physics function: compiled for CPU and callable from kernels.
 
     Numba's CUDA target compiles ``@njit`` functions called from kernels as device
     functions; no cache (see module doc).  Under numba's CUDA simulator the kernels run
     as Python and receive simulator arrays, so physics functions stay plain Python there
     (the CPU backend is then unavailable in that process: the simulator is test-only).
+
+    ``@physics(inline=True)`` inlines the function at every call site at numba-IR level
+    (``inline="always"``).  Use it for a function that takes an array and sits in a hot
+    loop (the contact law reading the pair table): LLVM does not inline such a call, so
+    it stays a real call per contact.  Functions of scalars are inlined by LLVM anyway;
+    IR inlining everything would multiply the first-compile time (measured: 31 s -> 155 s
+    for the DEM kernels).  ``GRANULAB_INLINE_PHYSICS=0`` turns it off (debugging).
     """
+    if fn is None:
+        return lambda f: physics(f, inline=inline)
     if cudasim_enabled():
         return fn
+    if inline and _INLINE:
+        return numba.njit(inline="always")(fn)
     return numba.njit(fn)
 
 
@@ -64,6 +87,7 @@ def _package_source_hash() -> str:
             h.update(str(p.relative_to(root)).encode())
             h.update(p.read_bytes())
         h.update(numba.__version__.encode())
+        h.update(b"inline" if _INLINE else b"no-inline")
         _source_hash = h.hexdigest()[:16]
     return _source_hash
 
@@ -82,13 +106,13 @@ globals().update({{k: v for k, v in vars(_source_module).items() if not k.starts
 
 _int64 = numba.int64
 
-@numba.njit(parallel=True, cache=True)
+@numba.njit(parallel=True, cache=True, _nrt=False)
 def launch(_n_items, {args}):
     for _loop_index in prange(_n_items):
         {index} = _int64(_loop_index)  # prange indices may be unsigned
 {body}
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, _nrt=False)
 def launch_serial(_n_items, {args}):
     for _loop_index in range(_n_items):
         {index} = _int64(_loop_index)
@@ -101,12 +125,12 @@ from numba import prange
 from {module} import {name} as _kernel
 _body = _kernel.cpu_body
 
-@numba.njit(parallel=True, cache=True)
+@numba.njit(parallel=True, cache=True, _nrt=False)
 def launch(_n_items, {args}):
     for _loop_index in prange(_n_items):
         _body(_loop_index, {args})
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, _nrt=False)
 def launch_serial(_n_items, {args}):
     for _loop_index in range(_n_items):
         _body(_loop_index, {args})
@@ -183,7 +207,7 @@ def launch(_n_items, {args}):
 class Kernel:
     """A body function with lazily generated CPU and CUDA wrappers."""
 
-    def __init__(self, body: Callable):
+    def __init__(self, body: Callable, light: bool = False):
         self.py_func = body
         self.__name__ = body.__name__
         self.__doc__ = body.__doc__
@@ -193,6 +217,7 @@ class Kernel:
             raise TypeError(f"kernel body {body.__name__} must take the index as first argument")
         self.arg_names = params[1:]
         self.cpu_body = numba.njit(body)  # called by CUDA (device function) and by bodies with 'return'
+        self.light = light
         self._wrappers: dict[str, object] = {}
 
     def _generate(self, target: str):
@@ -245,13 +270,20 @@ class Kernel:
         mod = self.wrapper(backend.name)
         if backend.name == "cpu":
             if serial is None:
-                serial = n < SERIAL_BELOW or backend.threads == 1
+                serial = n < (LIGHT_SERIAL_BELOW if self.light else SERIAL_BELOW) \
+                    or backend.threads == 1
             (mod.launch_serial if serial else mod.launch)(n, *args)
         else:
             blocks = (n + _THREADS_PER_BLOCK - 1) // _THREADS_PER_BLOCK
             mod.launch[blocks, _THREADS_PER_BLOCK](n, *args)
 
 
-def kernel(body: Callable) -> Kernel:
-    """Decorator: make ``body(i, ...)`` a :class:`Kernel` (see module docstring)."""
-    return Kernel(body)
+def kernel(body: Callable | None = None, *, light: bool = False):
+    """Decorator: make ``body(i, ...)`` a :class:`Kernel` (see module docstring).
+
+    ``@kernel(light=True)``: a memory-light body that runs serially on the CPU below
+    :data:`LIGHT_SERIAL_BELOW` indices (a parallel loop costs more than it saves there).
+    """
+    if body is None:
+        return lambda b: Kernel(b, light=light)
+    return Kernel(body, light=light)

@@ -113,7 +113,8 @@ def run_dem_benchmark(particles: int, steps: int, device: str = "auto", threads:
         "particle_steps_per_s": particles * steps / el,
         "bytes_per_particle": state.nbytes() / particles,
         "neighbor_pairs_per_particle": state.contacts.pairs / particles,
-        "contacts_per_particle": float(be.xp.count_nonzero(state.contacts.touch)) / particles,
+        # coordination number: touching partners per particle (each pair counts for both)
+        "contacts_per_particle": 2.0 * float(be.xp.count_nonzero(state.contacts.touch)) / particles,
         "rebuilds": state.contacts.rebuilds - rebuilds0,
         "warmup_seconds": t_compile,
     }

@@ -70,6 +70,7 @@ class CFDDEMCoupler:
         self._open = xp.asarray(phi > 0.0)
         self.rho_g = float(gas.model.gas.density)
         self.mu_g = float(gas.model.gas.viscosity)
+        state.add_gas_arrays()
         self.eps_p = xp.ones(state.n)
         self.next_gas_step = 0
         self.last_substeps = 0

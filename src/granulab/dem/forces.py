@@ -1,14 +1,14 @@
 """Force kernels: each pair computed once, no atomics, no races.
 
 Pass 1 (:func:`dem_force_body`): particle i computes every touching pair it *owns*
-(partner j > i) with :func:`contact_response`, keeps the pair's springs in its own slot,
-adds the force to itself and writes the partner's share (force, and rolling torque for
-``epsd``) into the partner's mirror slot with a touch flag (1 = in contact, 2 = new
-contact); it also adds walls, meshes, gravity and external forces.  Pass 2
-(:func:`dem_gather_body`): particle i adds the shares its owners left in its slots.
-Every index writes only its own force, torque, slots and the mirror slots of the pairs
-it owns, so the result does not depend on thread count or device: CPU and GPU agree to
-round-off, and Newton's third law holds to the bit for the forces.
+(its half list: partners j > i) with :func:`contact_response`, keeps the pair's springs
+and contact flag (1 = in contact, 2 = new contact) in the slot, adds the force and
+torque to itself and leaves the partner's share (force and torque on j) in the slot's
+``share`` row; it also adds walls, meshes, gravity and external forces.  Pass 2
+(:func:`dem_gather_body`): particle j adds the shares of its incoming slots.  Every
+index writes only its own force, torque and slots, so the result does not depend on
+thread count or device: CPU and GPU agree to round-off, and Newton's third law holds
+to the bit for the forces and the rolling torques.
 """
 from __future__ import annotations
 
@@ -17,10 +17,8 @@ import math
 from ..backend import kernel, physics
 from ..geometry.wall_distance import closest_point_triangle, wall_contact
 from .contact.response import contact_response
-from .contact.rolling import constant_torque_rolling, rolling_part
-from .materials import P_MU_R
 from .mesh_walls import MESH_TYPE
-from .neighbors import cell_coords
+from .neighbors import cell_coords, owner_of_slot
 
 # wall kinematics row layout: translational velocity, angular velocity, axis point
 WK_V, WK_W, WK_P = 0, 3, 6
@@ -80,22 +78,22 @@ def wall_relative_velocity(wall_kin, wi, px, py, pz, v, w, i, ri, nx, ny, nz):
 
 @kernel
 def dem_force_body(i, x, v, w, radius, mass, inertia, mat, force, torque, f_ext,
-                   nbr_start, nbr_j, hist, touch, coll, pp, models, dt, gravity,
+                   nbr_start, nbr_j, hist, touch, share, coll, pp, models, dt, gravity,
                    wall_type, wall_params, wall_kin, wall_mat, hist_w, touch_w, wall_tally,
                    tri, tri_wall, m_lo, m_inv_cell, m_dims, m_cell_start, m_tri_index,
-                   slot_tri, hist_m, wall_near, mirror):
+                   slot_tri, hist_m, wall_near):
     """Pass 1: owned pairs, walls, meshes, gravity and external forces on particle i.
 
-    Shapes: x, v, w, force, torque, f_ext (N, 3); radius, mass, inertia (N,); mat (N,)
-    int32; nbr_start (N+1,) int64; nbr_j (M,) int32; hist (M, H); touch (M,) int8;
-    coll (N, COLL_WIDTH); pp (n_mat, n_mat, PAIR_WIDTH); models (3,) int32 [normal, tangential,
-    rolling]; gravity (3,) [m/s^2]; wall_type (n_w,) int32; wall_params (n_w, P);
-    wall_kin (n_w, 9); wall_mat (n_w,) int32; hist_w (N, n_w, H); touch_w (N, n_w) int8;
-    wall_tally (N, n_w, WALL_TALLY_WIDTH); mesh: tri (T, 9) vertices, tri_wall (T,) int32 wall index,
-    grid m_lo (3,), m_inv_cell, m_dims (3,) int64, m_cell_start, m_tri_index (CSR);
+    Shapes: x, v, w, force, torque, f_ext (N, 3) or (0, 3) (no external force); radius, mass, inertia (N,); mat (N,)
+    int32; nbr_start (N+1,) int64; nbr_j (M,) int32 (partners j > i); hist (M, H);
+    touch (M,) int8; share (M, 6) [N, N m]; coll (N, COLL_WIDTH); pp (n_mat, n_mat,
+    PAIR_WIDTH); models (3,) int32 [normal, tangential, rolling]; gravity (3,) [m/s^2];
+    wall_type (n_w,) int32; wall_params (n_w, P); wall_kin (n_w, 9); wall_mat (n_w,)
+    int32; hist_w (N, n_w, H); touch_w (N, n_w) int8; wall_tally (N, n_w,
+    WALL_TALLY_WIDTH); mesh: tri (T, 9) vertices, tri_wall (T,) int32 wall index, grid
+    m_lo (3,), m_inv_cell, m_dims (3,) int64, m_cell_start, m_tri_index (CSR);
     slot_tri (N, S) int32 (-1 = free), hist_m (N, S, H) (see :mod:`.mesh_walls`);
-    wall_near (N,) int64: bit wi set = wall wi may touch (see :func:`wall_near_body`);
-    mirror (M,) int32: slot of (j, i) in j's list.
+    wall_near (N,) int64: bit wi set = wall wi may touch (see :func:`wall_near_body`).
     """
     normal_id = models[0]
     tang_id = models[1]
@@ -108,20 +106,28 @@ def dem_force_body(i, x, v, w, radius, mass, inertia, mat, force, torque, f_ext,
     m_i = mass[i]
     I_i = inertia[i]
     mi = mat[i]
-    fx = m_i * gravity[0] + f_ext[i, 0]
-    fy = m_i * gravity[1] + f_ext[i, 1]
-    fz = m_i * gravity[2] + f_ext[i, 2]
+    fx = m_i * gravity[0]
+    fy = m_i * gravity[1]
+    fz = m_i * gravity[2]
+    if f_ext.shape[0] > 0:  # (0, 3) without a gas
+        fx += f_ext[i, 0]
+        fy += f_ext[i, 1]
+        fz += f_ext[i, 2]
     tx = 0.0
     ty = 0.0
     tz = 0.0
     pp_n = 0.0
     pp_fn = 0.0
     pp_ft = 0.0
+    # i's motion in locals: the stores in the loop could alias the arrays (no reloads)
+    vix = v[i, 0]
+    viy = v[i, 1]
+    viz = v[i, 2]
+    wix = w[i, 0]
+    wiy = w[i, 1]
+    wiz = w[i, 2]
     for k in range(nbr_start[i], nbr_start[i + 1]):
         j = nbr_j[k]
-        if j < i:  # owned by j: gathered in pass 2
-            continue
-        mk = mirror[k]
         dx = xi - x[j, 0]
         dy = yi - x[j, 1]
         dz = zi - x[j, 2]
@@ -133,35 +139,37 @@ def dem_force_body(i, x, v, w, radius, mass, inertia, mat, force, torque, f_ext,
                 touch[k] = 0
                 for h in range(hist.shape[1]):
                     hist[k, h] = 0.0
-            touch[mk] = 0
             continue
         d = math.sqrt(d2)
-        nx = dx / d
-        ny = dy / d
-        nz = dz / d
+        inv_d = 1.0 / d
+        nx = dx * inv_d
+        ny = dy * inv_d
+        nz = dz * inv_d
         delta = rs - d
         # contact-point relative velocity: v_i - v_j - (R_i w_i + R_j w_j) x n (003 eq (20))
-        ax = ri * w[i, 0] + rj * w[j, 0]
-        ay = ri * w[i, 1] + rj * w[j, 1]
-        az = ri * w[i, 2] + rj * w[j, 2]
+        wjx = w[j, 0]
+        wjy = w[j, 1]
+        wjz = w[j, 2]
+        ax = ri * wix + rj * wjx
+        ay = ri * wiy + rj * wjy
+        az = ri * wiz + rj * wjz
         cx, cy, cz = cross(ax, ay, az, nx, ny, nz)
-        vrx = (v[i, 0] - v[j, 0]) - cx
-        vry = (v[i, 1] - v[j, 1]) - cy
-        vrz = (v[i, 2] - v[j, 2]) - cz
+        vrx = (vix - v[j, 0]) - cx
+        vry = (viy - v[j, 1]) - cy
+        vrz = (viz - v[j, 2]) - cz
         m_j = mass[j]
         I_j = inertia[j]
         R_star = ri * rj / rs
         m_star = m_i * m_j / (m_i + m_j)
         I_star = I_i * I_j / (I_i + I_j)
         if touch[k] == 0:
-            touch[k] = 1
-            touch[mk] = 2
+            touch[k] = 2
             v_imp = max(-(vrx * nx + vry * ny + vrz * nz), 0.0)
             coll[i, 0] += 1.0
             coll[i, 1] += v_imp
             coll[i, CT_HIST + impact_speed_bin(v_imp)] += 1.0
         else:
-            touch[mk] = 1
+            touch[k] = 1
         r0 = 0.0
         r1 = 0.0
         r2 = 0.0
@@ -169,9 +177,9 @@ def dem_force_body(i, x, v, w, radius, mass, inertia, mat, force, torque, f_ext,
             r0 = hist[k, 3]
             r1 = hist[k, 4]
             r2 = hist[k, 5]
-        Fn, ftx, fty, ftz, mrx, mry, mrz, s0, s1, s2, r0, r1, r2 = contact_response(
+        Fn, ftx, fty, ftz, mrx, mry, mrz, s0, s1, s2, r0, r1, r2, ft = contact_response(
             normal_id, tang_id, roll_id, pp, mi, mat[j], delta, nx, ny, nz,
-            vrx, vry, vrz, w[i, 0] - w[j, 0], w[i, 1] - w[j, 1], w[i, 2] - w[j, 2],
+            vrx, vry, vrz, wix - wjx, wiy - wjy, wiz - wjz,
             R_star, m_star, I_star, hist[k, 0], hist[k, 1], hist[k, 2], r0, r1, r2, dt)
         hist[k, 0] = s0
         hist[k, 1] = s1
@@ -184,15 +192,15 @@ def dem_force_body(i, x, v, w, radius, mass, inertia, mat, force, torque, f_ext,
                                              ftx, fty, ftz, mrx, mry, mrz, ri)
         pp_n += 1.0
         pp_fn += abs(Fn)
-        pp_ft += math.sqrt(ftx * ftx + fty * fty + ftz * ftz)
-        # the partner's share: force -F; rolling torque -M_r (epsd: kept, else recomputed)
-        hist[mk, 0] = -(Fn * nx + ftx)
-        hist[mk, 1] = -(Fn * ny + fty)
-        hist[mk, 2] = -(Fn * nz + ftz)
-        if epsd:
-            hist[mk, 3] = -mrx
-            hist[mk, 4] = -mry
-            hist[mk, 5] = -mrz
+        pp_ft += ft
+        # the partner's share: force -F, torque of -F_t at its contact point +R_j n, -M_r
+        qx, qy, qz = cross(rj * nx, rj * ny, rj * nz, -ftx, -fty, -ftz)
+        share[k, 0] = -(Fn * nx + ftx)
+        share[k, 1] = -(Fn * ny + fty)
+        share[k, 2] = -(Fn * nz + ftz)
+        share[k, 3] = qx - mrx
+        share[k, 4] = qy - mry
+        share[k, 5] = qz - mrz
 
     coll[i, CT_NOW] = pp_n
     coll[i, CT_NOW + 1] = pp_fn
@@ -227,7 +235,7 @@ def dem_force_body(i, x, v, w, radius, mass, inertia, mat, force, torque, f_ext,
             r0 = hist_w[i, wi, 3]
             r1 = hist_w[i, wi, 4]
             r2 = hist_w[i, wi, 5]
-        Fn, ftx, fty, ftz, mrx, mry, mrz, s0, s1, s2, r0, r1, r2 = contact_response(
+        Fn, ftx, fty, ftz, mrx, mry, mrz, s0, s1, s2, r0, r1, r2, ft = contact_response(
             normal_id, tang_id, roll_id, pp, mi, wall_mat[wi], delta, nx, ny, nz,
             vrx, vry, vrz, w[i, 0] - wwx, w[i, 1] - wwy, w[i, 2] - wwz,
             ri, m_i, I_i, hist_w[i, wi, 0], hist_w[i, wi, 1], hist_w[i, wi, 2], r0, r1, r2, dt)
@@ -239,7 +247,7 @@ def dem_force_body(i, x, v, w, radius, mass, inertia, mat, force, torque, f_ext,
             hist_w[i, wi, 4] = r1
             hist_w[i, wi, 5] = r2
         wall_tally[i, wi, 2] = Fn
-        wall_tally[i, wi, 3] = math.sqrt(ftx * ftx + fty * fty + ftz * ftz)
+        wall_tally[i, wi, 3] = ft
         fx, fy, fz, tx, ty, tz = add_contact(fx, fy, fz, tx, ty, tz, Fn, nx, ny, nz,
                                              ftx, fty, ftz, mrx, mry, mrz, ri)
 
@@ -343,7 +351,7 @@ def mesh_contacts(i, xi, yi, zi, ri, m_i, I_i, mi, v, w, pp, normal_id, tang_id,
         if new:
             wall_tally[i, wi, 0] += 1.0
             wall_tally[i, wi, 1] += max(-(vrx * nx + vry * ny + vrz * nz), 0.0)
-        Fn, ftx, fty, ftz, mrx, mry, mrz, s0, s1, s2_, r0, r1, r2 = contact_response(
+        Fn, ftx, fty, ftz, mrx, mry, mrz, s0, s1, s2_, r0, r1, r2, ft = contact_response(
             normal_id, tang_id, roll_id, pp, mi, wall_mat[wi], delta, nx, ny, nz,
             vrx, vry, vrz, w[i, 0] - wwx, w[i, 1] - wwy, w[i, 2] - wwz,
             ri, m_i, I_i, s0, s1, s2_, r0, r1, r2, dt)
@@ -356,7 +364,7 @@ def mesh_contacts(i, xi, yi, zi, ri, m_i, I_i, mi, v, w, pp, normal_id, tang_id,
                 hist_m[i, k, 4] = r1
                 hist_m[i, k, 5] = r2
         wall_tally[i, wi, 2] += Fn
-        wall_tally[i, wi, 3] += math.sqrt(ftx * ftx + fty * fty + ftz * ftz)
+        wall_tally[i, wi, 3] += ft
         fx, fy, fz, tx, ty, tz = add_contact(fx, fy, fz, tx, ty, tz, Fn, nx, ny, nz,
                                              ftx, fty, ftz, mrx, mry, mrz, ri)
     for q in range(n_slots):
@@ -387,70 +395,47 @@ def wall_near_body(i, x, radius, reach, wall_type, wall_params, always, wall_nea
 
 
 @kernel
-def dem_gather_body(i, x, v, w, radius, inertia, mat, force, torque, nbr_start, nbr_j, hist,
-                    touch, coll, pp, models, dt):
-    """Pass 2: add to particle i the shares its owners (j < i) left in i's slots.
+def dem_gather_body(i, x, v, w, radius, force, torque, nbr_start, in_start, in_k, touch,
+                    share, coll):
+    """Pass 2: add to particle i the shares its owners left in the slots of its incoming
+    list (in_k[in_start[i]:in_start[i+1]], owners < i).
 
     A slot's touch flag is 1 (in contact) or 2 (new contact: counted as a collision of
-    i) when the owner found contact this step.  The force on i is in hist[k, 0:3]; its
-    torque is that of the tangential part at the contact point -R_i n; the rolling
-    torque is in hist[k, 3:6] (epsd) or recomputed from the same normal force and
-    relative rotation (constant torque).
+    i too, with the impact normal speed recomputed from both particles' motion; the
+    owner is found by :func:`.neighbors.owner_of_slot`).  Shapes as in
+    :func:`dem_force_body`; in_start (N+1,) int64, in_k (M,) int32.
     """
-    roll_id = models[2]
-    epsd = hist.shape[1] > 3
-    xi = x[i, 0]
-    yi = x[i, 1]
-    zi = x[i, 2]
-    ri = radius[i]
     fx = force[i, 0]
     fy = force[i, 1]
     fz = force[i, 2]
     tx = torque[i, 0]
     ty = torque[i, 1]
     tz = torque[i, 2]
-    for k in range(nbr_start[i], nbr_start[i + 1]):
-        j = nbr_j[k]
+    for q in range(in_start[i], in_start[i + 1]):
+        k = in_k[q]
         t = touch[k]
-        if j > i or t == 0:
+        if t == 0:
             continue
-        dx = xi - x[j, 0]
-        dy = yi - x[j, 1]
-        dz = zi - x[j, 2]
-        d = math.sqrt(dx * dx + dy * dy + dz * dz)
-        nx = dx / d
-        ny = dy / d
-        nz = dz / d
-        Fx = hist[k, 0]
-        Fy = hist[k, 1]
-        Fz = hist[k, 2]
-        fx += Fx
-        fy += Fy
-        fz += Fz
-        Fn = Fx * nx + Fy * ny + Fz * nz
-        qx, qy, qz = cross(-ri * nx, -ri * ny, -ri * nz, Fx - Fn * nx, Fy - Fn * ny, Fz - Fn * nz)
-        tx += qx
-        ty += qy
-        tz += qz
-        if epsd:
-            tx += hist[k, 3]
-            ty += hist[k, 4]
-            tz += hist[k, 5]
-        elif roll_id == 1:
-            wx, wy, wz = rolling_part(w[i, 0] - w[j, 0], w[i, 1] - w[j, 1], w[i, 2] - w[j, 2], nx, ny, nz)
-            rj = radius[j]
-            I_j = inertia[j]
-            I_star = inertia[i] * I_j / (inertia[i] + I_j)
-            wm = math.sqrt(wx * wx + wy * wy + wz * wz)
-            mrx, mry, mrz = constant_torque_rolling(wx, wy, wz, pp[mat[i], mat[j], P_MU_R],
-                                                    ri * rj / (ri + rj), Fn, wm * I_star / dt)
-            tx += mrx
-            ty += mry
-            tz += mrz
+        fx += share[k, 0]
+        fy += share[k, 1]
+        fz += share[k, 2]
+        tx += share[k, 3]
+        ty += share[k, 4]
+        tz += share[k, 5]
         if t == 2:
-            ax = ri * w[i, 0] + radius[j] * w[j, 0]
-            ay = ri * w[i, 1] + radius[j] * w[j, 1]
-            az = ri * w[i, 2] + radius[j] * w[j, 2]
+            j = owner_of_slot(nbr_start, k)
+            dx = x[i, 0] - x[j, 0]
+            dy = x[i, 1] - x[j, 1]
+            dz = x[i, 2] - x[j, 2]
+            inv_d = 1.0 / math.sqrt(dx * dx + dy * dy + dz * dz)
+            nx = dx * inv_d
+            ny = dy * inv_d
+            nz = dz * inv_d
+            ri = radius[i]
+            rj = radius[j]
+            ax = ri * w[i, 0] + rj * w[j, 0]
+            ay = ri * w[i, 1] + rj * w[j, 1]
+            az = ri * w[i, 2] + rj * w[j, 2]
             cx, cy, cz = cross(ax, ay, az, nx, ny, nz)
             vn = ((v[i, 0] - v[j, 0]) - cx) * nx + ((v[i, 1] - v[j, 1]) - cy) * ny + ((v[i, 2] - v[j, 2]) - cz) * nz
             v_imp = max(-vn, 0.0)

@@ -24,7 +24,7 @@ def drag_half_kick(v_a, f_a, beta, u_a, h):
     return (v_a + h * (f_a + beta * u_a)) / (1.0 + h * beta)
 
 
-@kernel
+@kernel(light=True)
 def kick_drift_body(i, x, v, w, force, torque, mass, inertia, fixed, dt, x_ref, disp2,
                     coupled, drag_beta, u_gas):
     """First half kick of v and omega, drift of x by a full step, and the squared
@@ -45,7 +45,7 @@ def kick_drift_body(i, x, v, w, force, torque, mass, inertia, fixed, dt, x_ref, 
     disp2[i] = dx * dx + dy * dy + dz * dz
 
 
-@kernel
+@kernel(light=True)
 def kick_body(i, v, w, force, torque, mass, inertia, fixed, dt, coupled, drag_beta, u_gas):
     """Second half kick of v and omega with the new forces.  (The kick is written out in
     both bodies: a physics function taking the arrays would be a real call per particle

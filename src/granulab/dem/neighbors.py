@@ -1,16 +1,19 @@
 """Cell lists with a Verlet skin and a persistent contact list (DESIGN.md §3 DEM).
 
-The neighbour list is CSR: particle i's candidates are ``nbr_j[nbr_start[i]:nbr_start[i+1]]``
-(every j with |x_i - x_j| < r_i + r_j + skin, both directions).  Each pair is computed
-once, by its *owner*, the smaller index: the owner's slot keeps the pair's history
-(tangential spring, rolling spring) and contact flag; the partner's slot (``mirror``)
-receives the result of the step for the partner to gather (see :mod:`.forces`).  On a
-rebuild the new list looks up every pair in the old list and carries its history.
-Particles are periodically re-sorted by cell (memory locality, coalesced GPU access);
-the old list is then addressed through ``old_of_new``.
+The neighbour list is a half list in CSR form: particle i's candidates are
+``nbr_j[nbr_start[i]:nbr_start[i+1]]``, every j > i with |x_i - x_j| < r_i + r_j + skin.
+Each pair is computed once, by its *owner*, the smaller index: the owner's slot keeps
+the pair's history (tangential spring, rolling spring) and contact flag, and receives
+the partner's share of the step's force and torque (``share``).  The partner finds its
+pairs through the *incoming* list ``in_k[in_start[j]:in_start[j+1]]`` (the slots whose
+partner is j, in slot order) and gathers the shares (see :mod:`.forces`).  On a rebuild
+the new list looks up every pair in the old list and carries its history.  Particles
+are periodically re-sorted by cell (memory locality, coalesced GPU access); the old
+list is then addressed through ``old_of_new``.
 
 Built in two passes (count, exclusive scan, fill) so the list is exactly as long as it
-needs to be, on CPU and GPU alike.
+needs to be, on CPU and GPU alike; the incoming list is a sort of the slots by partner
+on a unique key, so its order is the same on every device.
 """
 from __future__ import annotations
 
@@ -47,11 +50,11 @@ def cell_key_body(i, x, lo, inv_cell, dims, n, key):
 def neighbor_pass_body(i, x, radius, skin, lo, inv_cell, dims, cell_start, cell_particles,
                        fill, nbr_start, nbr_j, hist, touch, old_start, old_j, old_hist,
                        old_touch, old_of_new, counts):
-    """Pass 1 (fill == 0): count i's neighbours.  Pass 2 (fill == 1): write them.
+    """Pass 1 (fill == 0): count i's neighbours j > i.  Pass 2 (fill == 1): write them.
 
-    In pass 2 every new owner slot (i < j: the pair's springs live with the smaller
-    index) copies history and touch flag from the old owner's slot of the same pair,
-    found by a linear search of that particle's short old list.
+    In pass 2 every new slot copies history and touch flag from the old owner's slot of
+    the same pair (the owner is the smaller index, old or new), found by a linear search
+    of that particle's short old list.
     """
     xi = x[i, 0]
     yi = x[i, 1]
@@ -70,7 +73,7 @@ def neighbor_pass_body(i, x, radius, skin, lo, inv_cell, dims, cell_start, cell_
                 cell = ex + dims[0] * (ey + dims[1] * ez)
                 for s in range(cell_start[cell], cell_start[cell + 1]):
                     j = cell_particles[s]
-                    if j == i:
+                    if j <= i:
                         continue
                     dx = xi - x[j, 0]
                     dy = yi - x[j, 1]
@@ -82,43 +85,43 @@ def neighbor_pass_body(i, x, radius, skin, lo, inv_cell, dims, cell_start, cell_
                             for h in range(hist.shape[1]):
                                 hist[k, h] = 0.0
                             touch[k] = 0
-                            if i < j:  # owner slot: carry the pair's springs
-                                oj = old_of_new[j]
-                                # the old owner is the smaller old index; its slot holds
-                                # the springs, antisymmetric if the roles swapped
-                                a = oi
-                                b = oj
-                                sign = 1.0
-                                if oj < oi:
-                                    a = oj
-                                    b = oi
-                                    sign = -1.0
-                                for q in range(old_start[a], old_start[a + 1]):
-                                    if old_j[q] == b:
-                                        for h in range(hist.shape[1]):
-                                            hist[k, h] = sign * old_hist[q, h]
-                                        touch[k] = old_touch[q]
-                                        break
+                            oj = old_of_new[j]
+                            # the old owner is the smaller old index; its slot holds
+                            # the springs, antisymmetric if the roles swapped
+                            a = oi
+                            b = oj
+                            sign = 1.0
+                            if oj < oi:
+                                a = oj
+                                b = oi
+                                sign = -1.0
+                            for q in range(old_start[a], old_start[a + 1]):
+                                if old_j[q] == b:
+                                    for h in range(hist.shape[1]):
+                                        hist[k, h] = sign * old_hist[q, h]
+                                    touch[k] = old_touch[q]
+                                    break
                             k += 1
                         c += 1
     if fill == 0:
         counts[i] = c
 
 
-@kernel
-def mirror_body(i, nbr_start, nbr_j, mirror):
-    """mirror[k] = slot of (j, i) in j's list, for every slot k = (i, j) of i's list."""
-    for k in range(nbr_start[i], nbr_start[i + 1]):
-        j = nbr_j[k]
-        m = -1
-        for q in range(nbr_start[j], nbr_start[j + 1]):
-            if nbr_j[q] == i:
-                m = q
-                break
-        mirror[k] = m
+@physics
+def owner_of_slot(nbr_start, k):
+    """The owner i of slot k: nbr_start[i] <= k < nbr_start[i+1] (binary search)."""
+    lo = 0
+    hi = nbr_start.shape[0] - 1
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        if nbr_start[mid] <= k:
+            lo = mid
+        else:
+            hi = mid
+    return lo
 
 
-@kernel
+@kernel(light=True)
 def displacement_body(i, x, x_ref, disp2):
     """Squared displacement since the last rebuild."""
     dx = x[i, 0] - x_ref[i, 0]
@@ -128,11 +131,16 @@ def displacement_body(i, x, x_ref, disp2):
 
 
 class NeighborList:
-    """CSR neighbour list with history, rebuilt when max displacement > skin/2.
+    """Half CSR neighbour list with history, rebuilt when max displacement > skin/2.
 
-    Attributes (device arrays): start (N+1,) int64, j (M,) int32, hist (M, H) float64,
-    touch (M,) int8.  ``rebuilds`` counts rebuilds; ``max_cells`` caps the grid size.
+    Attributes (device arrays), M pairs: start (N+1,) int64, j (M,) int32 (j > owner),
+    hist (M, H) float64 (springs), touch (M,) int8 (0 apart, 1 in contact, 2 contact
+    new this step), share (M, 6) float64 (force [N] and torque [N m] on the partner,
+    valid where touch != 0), in_start (N+1,) int64 and in_k (M,) int32 (the incoming
+    list).  ``rebuilds`` counts rebuilds; ``max_cells`` caps the grid size.
     """
+
+    SHARE_WIDTH = 6
 
     def __init__(self, backend: Backend, n: int, history_width: int, skin: float,
                  resort_every: int = 10, max_cells_per_particle: int = 8):
@@ -150,12 +158,10 @@ class NeighborList:
         self.j = xp.zeros(0, dtype=np.int32)
         self.hist = xp.zeros((0, history_width))
         self.touch = xp.zeros(0, dtype=np.int8)
-        self.mirror = xp.zeros(0, dtype=np.int32)
         self.x_ref = xp.zeros((n, 3))
         self._disp2 = xp.zeros(n)
-        self._counts = xp.zeros(n, dtype=np.int64)
-        self._key = xp.zeros(n, dtype=np.int64)
-        self._identity = xp.arange(n, dtype=np.int64)
+        self._key = None  # cell keys, held from build() to finish_build()
+        self.build_incoming()
         self.valid = False
         self.lo = np.zeros(3)
         self.hi = np.zeros(3)
@@ -197,47 +203,64 @@ class NeighborList:
         self._dims_h = dims
         self._dims = xp.asarray(dims.astype(np.int64))
         self._lo = xp.asarray(self.lo)
+        self._key = xp.zeros(n, dtype=np.int64)
         cell_key_body(be, n, x, self._lo, self._inv_cell, self._dims, n, self._key)
         return xp.argsort(self._key)
 
     def finish_build(self, x, radius, order, resorted: bool):
-        """Second half of a rebuild: cell ranges, count, scan, fill (history carried)."""
+        """Second half of a rebuild: cell ranges, count, scan, fill (history carried),
+        incoming list."""
         be, xp, n = self.be, self.be.xp, self.n
         ncell = int(self._dims_h.prod())
         sorted_key = self._key[order]
+        self._key = None
+        identity = xp.arange(n, dtype=np.int64)
         if resorted:  # particle order == cell order now; old list addressed via order
-            cell_particles, old_of_new = self._identity, order
+            cell_particles, old_of_new = identity, order
         else:
-            cell_particles, old_of_new = order, self._identity
+            cell_particles, old_of_new = order, identity
         cell_of_sorted = sorted_key // n
         cell_start = xp.searchsorted(cell_of_sorted, xp.arange(ncell + 1, dtype=np.int64))
+        counts = xp.zeros(n, dtype=np.int64)
         args = (x, radius, self.skin, self._lo, self._inv_cell, self._dims, cell_start,
                 cell_particles)
         neighbor_pass_body(be, n, *args, 0, self.start, self.j, self.hist, self.touch,
-                           self.start, self.j, self.hist, self.touch, old_of_new, self._counts)
+                           self.start, self.j, self.hist, self.touch, old_of_new, counts)
         new_start = xp.zeros(n + 1, dtype=np.int64)
-        new_start[1:] = xp.cumsum(self._counts)
+        new_start[1:] = xp.cumsum(counts)
         m = int(new_start[-1])
         new_j = xp.zeros(m, dtype=np.int32)
         new_hist = xp.zeros((m, self.H))
         new_touch = xp.zeros(m, dtype=np.int8)
         neighbor_pass_body(be, n, *args, 1, new_start, new_j, new_hist, new_touch,
-                           self.start, self.j, self.hist, self.touch, old_of_new, self._counts)
+                           self.start, self.j, self.hist, self.touch, old_of_new, counts)
         self.start, self.j, self.hist, self.touch = new_start, new_j, new_hist, new_touch
-        self.mirror = xp.zeros(m, dtype=np.int32)
-        mirror_body(be, n, self.start, self.j, self.mirror)
+        self.build_incoming()
         self.x_ref[...] = x
         self.valid = True
         self.rebuilds += 1
+
+    def build_incoming(self) -> None:
+        """The incoming list (each particle's slots as partner, in slot order) and a
+        fresh share array, from ``start`` and ``j``."""
+        xp, n = self.be.xp, self.n
+        m = int(self.j.shape[0])
+        key = self.j.astype(np.int64) * max(m, 1) + xp.arange(m, dtype=np.int64)
+        order = xp.argsort(key)
+        self.in_k = order.astype(np.int32)
+        self.in_start = xp.searchsorted(self.j[order].astype(np.int64),
+                                        xp.arange(n + 1, dtype=np.int64))
+        self.share = xp.zeros((m, self.SHARE_WIDTH))
 
     def resize(self, keep, n_new: int) -> None:
         """Renumber the list after particles were removed and/or appended.
 
         ``keep`` (device int array): old indices of the particles kept, increasing;
         ``n_new`` particles are appended after them with empty lists.  Entries
-        whose partner was removed are dropped; every other entry keeps its history.
-        The list stays valid (new particles get their lists at the next rebuild, which
-        the caller forces).
+        whose partner was removed are dropped; every other entry keeps its history
+        (the renumbering keeps the order, so owners stay the smaller index).  The list
+        stays valid (new particles get their lists at the next rebuild, which the caller
+        forces).
         """
         xp = self.be.xp
         n_old = self.n
@@ -255,7 +278,6 @@ class NeighborList:
         self.j = new_j[ok].astype(np.int32)
         self.hist = self.hist[ok]
         self.touch = self.touch[ok]
-        self.mirror = xp.zeros(int(self.j.shape[0]), dtype=np.int32)  # rebuilt before use
         start = xp.zeros(n + 1, dtype=np.int64)
         start[1:] = xp.cumsum(xp.bincount(new_owner, minlength=n))
         self.start = start
@@ -263,22 +285,44 @@ class NeighborList:
         x_ref[:n_keep] = self.x_ref[keep]
         self.x_ref = x_ref
         self.reset_workspace(n)
+        self.build_incoming()
 
     def reset_workspace(self, n: int) -> None:
         """(Re)allocate the per-particle work arrays for ``n`` particles."""
-        xp = self.be.xp
         self.n = n
-        self._disp2 = xp.zeros(n)
-        self._counts = xp.zeros(n, dtype=np.int64)
-        self._key = xp.zeros(n, dtype=np.int64)
-        self._identity = xp.arange(n, dtype=np.int64)
+        self._disp2 = self.be.xp.zeros(n)
+
+    def partners(self):
+        """Number of particles each particle touches now, (N,) int64 (device)."""
+        xp = self.be.xp
+        if self.touch.size == 0 or self.start.shape[0] != self.n + 1:
+            return xp.zeros(self.n, dtype=np.int64)
+        on = self.touch != 0
+        owned = xp.concatenate([xp.zeros(1, dtype=np.int64), xp.cumsum(on)])
+        incoming = xp.concatenate([xp.zeros(1, dtype=np.int64), xp.cumsum(on[self.in_k])])
+        return (owned[self.start[1:]] - owned[self.start[:-1]]
+                + incoming[self.in_start[1:]] - incoming[self.in_start[:-1]])
+
+    def load(self, start, j, hist, touch, x_ref, valid: bool) -> None:
+        """Restore the list from host arrays (a checkpoint); the incoming list and
+        share are derived."""
+        xp = self.be.xp
+        self.start = xp.asarray(start)
+        self.j = xp.asarray(j)
+        self.hist = xp.asarray(hist)
+        self.touch = xp.asarray(touch)
+        self.x_ref = xp.asarray(x_ref)
+        self.n = int(self.x_ref.shape[0])
+        self.reset_workspace(self.n)
+        self.build_incoming()
+        self.valid = valid
 
     @property
     def pairs(self) -> int:
+        """Neighbour pairs in the list (each pair once)."""
         return int(self.j.shape[0])
 
     def nbytes(self) -> int:
         return int(self.start.nbytes + self.j.nbytes + self.hist.nbytes + self.touch.nbytes
-                   + self.mirror.nbytes
-                   + self.x_ref.nbytes + self._disp2.nbytes + self._counts.nbytes
-                   + self._key.nbytes + self._identity.nbytes)
+                   + self.share.nbytes + self.in_start.nbytes + self.in_k.nbytes
+                   + self.x_ref.nbytes + self._disp2.nbytes)

@@ -138,15 +138,15 @@ class DEMSolver:
         nl = state.contacts
         dem_force_body(self.be, state.n, state.x, state.v, state.w, state.radius, state.mass,
                        state.inertia, state.material, state.force, state.torque, state.f_ext,
-                       nl.start, nl.j, nl.hist, nl.touch, state.coll, self.pp, self.models,
-                       dt, self.gravity, self.wall_type, self.wall_params, self.wall_kin,
-                       self.wall_mat, state.hist_w, state.touch_w, state.wall_tally,
-                       self.tri, self.tri_wall, self.m_lo, self.m_inv_cell, self.m_dims,
-                       self.m_cell_start, self.m_tri_index, state.slot_tri, state.hist_m,
-                       state.wall_near, nl.mirror)
-        dem_gather_body(self.be, state.n, state.x, state.v, state.w, state.radius, state.inertia,
-                        state.material, state.force, state.torque, nl.start, nl.j, nl.hist,
-                        nl.touch, state.coll, self.pp, self.models, dt)
+                       nl.start, nl.j, nl.hist, nl.touch, nl.share, state.coll, self.pp,
+                       self.models, dt, self.gravity, self.wall_type, self.wall_params,
+                       self.wall_kin, self.wall_mat, state.hist_w, state.touch_w,
+                       state.wall_tally, self.tri, self.tri_wall, self.m_lo, self.m_inv_cell,
+                       self.m_dims, self.m_cell_start, self.m_tri_index, state.slot_tri,
+                       state.hist_m, state.wall_near)
+        dem_gather_body(self.be, state.n, state.x, state.v, state.w, state.radius, state.force,
+                        state.torque, nl.start, nl.in_start, nl.in_k, nl.touch, nl.share,
+                        state.coll)
 
     def initialize(self, state: ParticleState, dt: float) -> None:
         """Forces at the initial positions (needed by the first half kick)."""

@@ -5,10 +5,11 @@ Per-particle arrays (N = number of particles, n_w = number of walls, H = history
 =============== ============ =======================================================
 x, v, w         (N, 3)       position [m], velocity [m/s], angular velocity [rad/s]
 force, torque   (N, 3)       total force [N] / torque [N m] of the last evaluation
-f_ext           (N, 3)       external force [N] (coupling: -V_p grad p; held between gas steps)
-u_gas           (N, 3)       gas velocity at the particle [m/s] (coupling)
-drag_beta       (N,)         drag coefficient beta_p [kg/s]: F_drag = beta_p (u_gas - v),
-                             integrated implicitly in the kicks (coupling; 0 = no gas)
+f_ext           (N, 3)       with a gas only (:meth:`add_gas_arrays`): external force [N]
+                             (-V_p grad p; held between gas steps); else shape (0, 3)
+u_gas           (N, 3)       with a gas only: gas velocity at the particle [m/s]
+drag_beta       (N,)         with a gas only: drag coefficient beta_p [kg/s]: F_drag =
+                             beta_p (u_gas - v), integrated implicitly in the kicks
 radius          (N,)         [m] (polydisperse)
 mass, inertia   (N,)         [kg], [kg m^2] (solid sphere: 2/5 m r^2)
 material        (N,) int32   material index into the pair table
@@ -45,8 +46,10 @@ from .forces import COLL_WIDTH, WALL_TALLY_WIDTH
 from .mesh_walls import MESH_SLOTS
 from .neighbors import NeighborList
 
-FIELDS_3 = ("x", "v", "w", "force", "torque", "f_ext", "u_gas")
-FIELDS_1 = ("radius", "mass", "inertia", "liquid", "temperature", "drag_beta")
+FIELDS_3 = ("x", "v", "w", "force", "torque")
+FIELDS_1 = ("radius", "mass", "inertia", "liquid", "temperature")
+# the gas-particle exchange arrays (:meth:`ParticleState.add_gas_arrays`)
+GAS_FIELDS = {"f_ext": (3,), "u_gas": (3,), "drag_beta": ()}
 FIELDS_INT = {"material": np.int32, "fixed": np.int8, "pid": np.int64}
 
 
@@ -66,6 +69,8 @@ class ParticleState:
             setattr(self, name, xp.zeros(n))
         for name, dt in FIELDS_INT.items():
             setattr(self, name, xp.zeros(n, dtype=dt))
+        for name, shape in GAS_FIELDS.items():  # placeholders until a gas is coupled
+            setattr(self, name, xp.zeros((0, *shape)))
         self.coll = xp.zeros((n, COLL_WIDTH), dtype=np.float32)  # counts exact to 2^24
         nw = max(n_walls, 1)
         self.hist_w = xp.zeros((n, nw, history_width))
@@ -84,6 +89,18 @@ class ParticleState:
     def particle_array_names(self) -> list[str]:
         return [*FIELDS_3, *FIELDS_1, *FIELDS_INT, "coll", "hist_w",
                 "touch_w", "wall_tally", "slot_tri", "hist_m", "wall_near", *self._extra]
+
+    @property
+    def has_gas_arrays(self) -> bool:
+        return "u_gas" in self._extra
+
+    def add_gas_arrays(self) -> None:
+        """Allocate f_ext, u_gas, drag_beta (zero) for a gas coupling: a DEM-only run does
+        not hold them (the kernels see empty arrays and skip those terms)."""
+        for name, shape in GAS_FIELDS.items():
+            if name not in self._extra:
+                delattr(self, name)
+                self.add_array(name, shape)
 
     def add_array(self, name: str, shape: tuple[int, ...] = (), dtype=np.float64,
                   fill: float = 0.0) -> None:
@@ -180,7 +197,7 @@ class ParticleState:
         nl = self.contacts
         d.update({"nl_start": be.to_host(nl.start), "nl_j": be.to_host(nl.j),
                   "nl_hist": be.to_host(nl.hist), "nl_touch": be.to_host(nl.touch),
-                  "nl_x_ref": be.to_host(nl.x_ref), "nl_mirror": be.to_host(nl.mirror)})
+                  "nl_x_ref": be.to_host(nl.x_ref)})
         return d
 
     def load_host(self, d: dict[str, np.ndarray], time: float, step: int,
@@ -189,15 +206,22 @@ class ParticleState:
         xp = self.be.xp
         for name in self.particle_array_names():
             setattr(self, name, xp.asarray(d[name]))
-        nl = self.contacts
-        nl.start = xp.asarray(d["nl_start"])
-        nl.j = xp.asarray(d["nl_j"])
-        nl.hist = xp.asarray(d["nl_hist"])
-        nl.touch = xp.asarray(d["nl_touch"])
-        nl.x_ref = xp.asarray(d["nl_x_ref"])
-        nl.mirror = xp.asarray(d["nl_mirror"])
-        nl.valid = contacts_valid
+        start, j, hist, touch = d["nl_start"], d["nl_j"], d["nl_hist"], d["nl_touch"]
+        if "nl_mirror" in d:  # checkpoint of the full (both-direction) list: keep owner slots
+            start, j, hist, touch = _owner_slots(np.asarray(start), np.asarray(j),
+                                                 np.asarray(hist), np.asarray(touch))
         self.n = int(self.x.shape[0])
-        nl.reset_workspace(self.n)
+        self.contacts.load(start, j, hist, touch, d["nl_x_ref"], contacts_valid)
         self.time = time
         self.step_count = step
+
+
+def _owner_slots(start: np.ndarray, j: np.ndarray, hist: np.ndarray, touch: np.ndarray):
+    """The half list (j > owner) of a full CSR list saved by granulab <= 0.1 checkpoints:
+    the owner slots hold each pair's springs and contact flag."""
+    n = start.shape[0] - 1
+    owner = np.repeat(np.arange(n, dtype=np.int64), np.diff(start))
+    keep = j.astype(np.int64) > owner
+    new_start = np.zeros(n + 1, dtype=np.int64)
+    new_start[1:] = np.cumsum(np.bincount(owner[keep], minlength=n))
+    return new_start, j[keep], hist[keep], np.minimum(touch[keep], 1).astype(np.int8)

@@ -25,25 +25,38 @@ def hertz_stiffness(delta_n, R_star, E_star):
 
 
 @physics
-def hertz_normal_force(delta_n, v_n, R_star, E_star, m_star, alpha_n):
-    """Hertz spring with restitution-based viscous damping (001 eqs (11), (13)).
+def hertz_contact_radius(delta_n, R_star):
+    """Hertz contact radius a = sqrt(R* delta_n) [m] (0 when not in contact).
 
-    F_n = k_n delta_n^(3/2) + eta_n v_n,  eta_n = 2 alpha sqrt(m* k_n) delta_n^(1/4),
-    k_n = 4/3 E* sqrt(R*).  ``alpha_n`` is the damping factor alpha(e) calibrated by
-    :func:`granulab.dem.contact.calibration.hertz_alpha` so that the achieved
-    restitution equals the input exactly (independent of impact speed).
+    Every Hertz-Mindlin term is a multiple of a: k_n delta_n^(1/2) = 4/3 E* a,
+    k_t = 8 G* a (001 eqs (11)-(12)), so one square root serves the whole contact.
     """
-    if delta_n <= 0.0:
-        return 0.0
-    k_n = 4.0 / 3.0 * E_star * math.sqrt(R_star)
-    eta_n = 2.0 * alpha_n * math.sqrt(m_star * k_n) * math.sqrt(math.sqrt(delta_n))
-    return k_n * delta_n * math.sqrt(delta_n) + eta_n * v_n
+    return math.sqrt(R_star * max(delta_n, 0.0))
 
 
 @physics
-def hertz_tangent_stiffness(delta_n, R_star, E_star):
-    """dF_el/d(delta_n) = 2 E* sqrt(R* delta_n) [N/m] (Hertz contact stiffness)."""
-    return 2.0 * E_star * math.sqrt(R_star * max(delta_n, 0.0))
+def hertz_normal_force(delta_n, a, v_n, E_star, m_star, alpha_n):
+    """Hertz spring with restitution-based viscous damping (001 eqs (11), (13)).
+
+    F_n = k_n delta_n^(3/2) + eta_n v_n,  eta_n = 2 alpha sqrt(m* k_n) delta_n^(1/4),
+    k_n = 4/3 E* sqrt(R*); written with the contact radius a = sqrt(R* delta_n)
+    (:func:`hertz_contact_radius`): k_n delta_n^(3/2) = S delta_n and
+    eta_n = 2 alpha sqrt(m* S) with S = 4/3 E* a [N/m].  ``alpha_n`` is the damping
+    factor alpha(e) calibrated by :func:`granulab.dem.contact.calibration.hertz_alpha`
+    so that the achieved restitution equals the input exactly (independent of impact
+    speed).
+    """
+    if delta_n <= 0.0:
+        return 0.0
+    S = 4.0 / 3.0 * E_star * a
+    return S * delta_n + 2.0 * alpha_n * math.sqrt(m_star * S) * v_n
+
+
+@physics
+def hertz_tangent_stiffness(a, E_star):
+    """dF_el/d(delta_n) = 2 E* sqrt(R* delta_n) = 2 E* a [N/m] (Hertz contact stiffness;
+    a the contact radius, :func:`hertz_contact_radius`)."""
+    return 2.0 * E_star * a
 
 
 @physics

@@ -11,12 +11,13 @@ import math
 from ...backend import physics
 from ..materials import (P_ALPHA, P_CN_LIN, P_CT_LIN, P_E_STAR, P_G_STAR, P_KN_LIN,
                          P_KT_LIN, P_MU_R, P_MU_S, P_ROLL_DAMP)
-from .normal import hertz_normal_force, hertz_tangent_stiffness, linear_normal_force
+from .normal import (hertz_contact_radius, hertz_normal_force, hertz_tangent_stiffness,
+                     linear_normal_force)
 from .rolling import constant_torque_rolling, epsd_rolling, rolling_part
 from .tangential import coulomb_spring_force, mindlin_stiffness
 
 
-@physics
+@physics(inline=True)
 def contact_response(normal_id, tang_id, roll_id, pp, mi, mj, delta, nx, ny, nz,
                      vrx, vry, vrz, wrx, wry, wrz, R_star, m_star, I_star, s0, s1, s2,
                      r0, r1, r2, dt):
@@ -35,16 +36,18 @@ def contact_response(normal_id, tang_id, roll_id, pp, mi, mj, delta, nx, ny, nz,
 
     Returns
     -------
-    (Fn, Ftx, Fty, Ftz, Mrx, Mry, Mrz, s0, s1, s2, r0, r1, r2):
+    (Fn, Ftx, Fty, Ftz, Mrx, Mry, Mrz, s0, s1, s2, r0, r1, r2, Ft):
     normal force magnitude on i along +n [N], tangential force on i [N], rolling torque
-    on i [N m], updated springs.
+    on i [N m], updated springs, |F_t| [N].
     """
     # normal relative velocity: overlap rate, > 0 approaching (n points j -> i)
     vn_dot = vrx * nx + vry * ny + vrz * nz
     v_n = -vn_dot
+    a = 0.0  # Hertz contact radius: the one square root of the Hertz-Mindlin terms
+    if normal_id == 1 or tang_id == 1:
+        a = hertz_contact_radius(delta, R_star)
     if normal_id == 1:
-        E_star = pp[mi, mj, P_E_STAR]
-        Fn = hertz_normal_force(delta, v_n, R_star, E_star, m_star, pp[mi, mj, P_ALPHA])
+        Fn = hertz_normal_force(delta, a, v_n, pp[mi, mj, P_E_STAR], m_star, pp[mi, mj, P_ALPHA])
     else:
         k_n = pp[mi, mj, P_KN_LIN]
         eta_n = pp[mi, mj, P_CN_LIN] * math.sqrt(m_star * k_n)
@@ -53,19 +56,20 @@ def contact_response(normal_id, tang_id, roll_id, pp, mi, mj, delta, nx, ny, nz,
     ftx = 0.0
     fty = 0.0
     ftz = 0.0
+    ft = 0.0
     if tang_id != 0:
         vtx = vrx - vn_dot * nx
         vty = vry - vn_dot * ny
         vtz = vrz - vn_dot * nz
         if tang_id == 1:
-            k_t = mindlin_stiffness(delta, R_star, pp[mi, mj, P_G_STAR])
+            k_t = mindlin_stiffness(a, pp[mi, mj, P_G_STAR])
             # 001 eq (14): eta_t = 2 alpha sqrt(m* k_t), alpha from the restitution
             eta_t = 2.0 * pp[mi, mj, P_ALPHA] * math.sqrt(m_star * k_t)
         else:
             k_t = pp[mi, mj, P_KT_LIN]
             # 003 eq (26): effective mass (2/7) m_AB for the tangential oscillator
             eta_t = pp[mi, mj, P_CT_LIN] * math.sqrt(2.0 / 7.0 * m_star * k_t)
-        ftx, fty, ftz, s0, s1, s2 = coulomb_spring_force(
+        ftx, fty, ftz, s0, s1, s2, ft = coulomb_spring_force(
             vtx, vty, vtz, nx, ny, nz, s0, s1, s2, k_t, eta_t, pp[mi, mj, P_MU_S], Fn, dt)
 
     mrx = 0.0
@@ -81,11 +85,11 @@ def contact_response(normal_id, tang_id, roll_id, pp, mi, mj, delta, nx, ny, nz,
             mrx, mry, mrz = constant_torque_rolling(wx, wy, wz, mu_r, R_star, Fn, cap)
         else:
             if normal_id == 1:
-                k_n_tan = hertz_tangent_stiffness(delta, R_star, pp[mi, mj, P_E_STAR])
+                k_n_tan = hertz_tangent_stiffness(a, pp[mi, mj, P_E_STAR])
             else:
                 k_n_tan = pp[mi, mj, P_KN_LIN]
             k_r = 2.25 * k_n_tan * mu_r * mu_r * R_star * R_star
             eta_r = 2.0 * pp[mi, mj, P_ROLL_DAMP] * math.sqrt(I_star * k_r)
             mrx, mry, mrz, r0, r1, r2 = epsd_rolling(
                 wx, wy, wz, nx, ny, nz, r0, r1, r2, k_r, eta_r, mu_r, R_star, Fn, dt)
-    return Fn, ftx, fty, ftz, mrx, mry, mrz, s0, s1, s2, r0, r1, r2
+    return Fn, ftx, fty, ftz, mrx, mry, mrz, s0, s1, s2, r0, r1, r2, ft

@@ -29,8 +29,8 @@ def constant_torque_rolling(wx, wy, wz, mu_r, R_star, F_n, max_torque):
     w = math.sqrt(wx * wx + wy * wy + wz * wz)
     if w == 0.0 or F_n <= 0.0:
         return 0.0, 0.0, 0.0
-    m = min(mu_r * R_star * F_n, max_torque)
-    return -m * wx / w, -m * wy / w, -m * wz / w
+    s = min(mu_r * R_star * F_n, max_torque) / w
+    return -s * wx, -s * wy, -s * wz
 
 
 @physics

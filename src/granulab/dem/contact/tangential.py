@@ -15,9 +15,10 @@ from ...backend import physics
 
 
 @physics
-def mindlin_stiffness(delta_n, R_star, G_star):
-    """Mindlin tangential stiffness k_t = 8 G* sqrt(R* delta_n) [N/m] (001 eq (12))."""
-    return 8.0 * G_star * math.sqrt(R_star * max(delta_n, 0.0))
+def mindlin_stiffness(a, G_star):
+    """Mindlin tangential stiffness k_t = 8 G* sqrt(R* delta_n) = 8 G* a [N/m]
+    (001 eq (12)); a the Hertz contact radius (:func:`.normal.hertz_contact_radius`)."""
+    return 8.0 * G_star * a
 
 
 @physics
@@ -41,7 +42,7 @@ def project_spring(sx, sy, sz, nx, ny, nz):
     return px * scale, py * scale, pz * scale
 
 
-@physics
+@physics(inline=True)  # LLVM keeps it a call (3 call sites): one per contact
 def coulomb_spring_force(vtx, vty, vtz, nx, ny, nz, sx, sy, sz, k_t, eta_t, mu, F_n, dt):
     """Incremental tangential spring-dashpot with Coulomb limit (001 eq (12)).
 
@@ -49,7 +50,7 @@ def coulomb_spring_force(vtx, vty, vtz, nx, ny, nz, sx, sy, sz, k_t, eta_t, mu, 
     F_t <- mu F_n F_t/|F_t| (gross sliding) and the spring is truncated to the length
     consistent with the limited force, s = -(F_t + eta_t v_t)/k_t.
 
-    Returns (Ftx, Fty, Ftz, sx, sy, sz).
+    Returns (Ftx, Fty, Ftz, sx, sy, sz, |F_t|).
     """
     sx, sy, sz = project_spring(sx, sy, sz, nx, ny, nz)
     sx += vtx * dt
@@ -66,12 +67,14 @@ def coulomb_spring_force(vtx, vty, vtz, nx, ny, nz, sx, sy, sz, k_t, eta_t, mu, 
             ftx *= scale
             fty *= scale
             ftz *= scale
+        ft = f_lim
         if k_t > 0.0:
-            sx = -(ftx + eta_t * vtx) / k_t
-            sy = -(fty + eta_t * vty) / k_t
-            sz = -(ftz + eta_t * vtz) / k_t
+            inv_k = 1.0 / k_t
+            sx = -(ftx + eta_t * vtx) * inv_k
+            sy = -(fty + eta_t * vty) * inv_k
+            sz = -(ftz + eta_t * vtz) * inv_k
         else:
             sx = 0.0
             sy = 0.0
             sz = 0.0
-    return ftx, fty, ftz, sx, sy, sz
+    return ftx, fty, ftz, sx, sy, sz, ft
