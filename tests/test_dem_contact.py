@@ -46,7 +46,7 @@ def _impact(kind, model, e, v0, steps_per_contact=200, stiffness=2e3):
     for _ in range(int(3 * steps_per_contact + 10)):
         sol.step(st, dt)
         if kind == "wall":
-            touching += int(st.touch_w[0, 0])
+            touching += int(np.any(st.slot_wall[0] == 0))
         else:
             touching += int(bool((st.contacts.touch > 0).any())) if st.contacts.touch.size else 0
     if kind == "wall":

@@ -227,3 +227,14 @@ def test_checkpoint_of_the_full_list_loads_as_the_half_list():
     assert np.array_equal(nl.hist, hist)
     assert np.array_equal(nl.touch != 0, touch != 0)
     assert np.array_equal(np.sort(nl.in_k), np.arange(len(j)))
+
+
+def test_wall_history_rows_of_old_checkpoints_become_slots():
+    from granulab.dem.state import _wall_slots
+
+    touch = np.array([[0, 1, 0, 1], [0, 0, 0, 0], [1, 1, 1, 1]], dtype=np.int8)
+    hist = np.arange(3 * 4 * 3, dtype=float).reshape(3, 4, 3)
+    slot, h = _wall_slots(touch, hist, 3)
+    assert slot.tolist() == [[1, 3, -1], [-1, -1, -1], [0, 1, 2]]
+    assert np.array_equal(h[0, 0], hist[0, 1]) and np.array_equal(h[0, 1], hist[0, 3])
+    assert np.array_equal(h[2], hist[2, :3]) and not h[1].any()

@@ -27,6 +27,10 @@ WALL_KIN_WIDTH = 9
 # tangential force magnitude now
 WT_IMPACTS, WT_IMPACT_SPEED, WT_FORCE, WT_TFORCE = 0, 1, 2, 3
 WALL_TALLY_WIDTH = 4
+# wall-contact history slots per particle: a sphere touches at most 3 of the planes,
+# cylinders and cones that bound an apparatus at once (a box corner); a 4th contact at
+# the same instant is computed without tangential history and not counted as an impact
+WALL_SLOTS = 3
 # per-particle collision tallies (particle-particle): count, sum impact normal speed, then
 # COLL_BINS counts of the impact normal speed in log bins (COLL_BINS_PER_DECADE per decade
 # from COLL_V_MIN; below it -> first bin, above the last edge -> last bin)
@@ -79,7 +83,7 @@ def wall_relative_velocity(wall_kin, wi, px, py, pz, v, w, i, ri, nx, ny, nz):
 @kernel
 def dem_force_body(i, x, v, w, radius, mass, inertia, mat, force, torque, f_ext,
                    nbr_start, nbr_j, hist, touch, share, coll, pp, models, dt, gravity,
-                   wall_type, wall_params, wall_kin, wall_mat, hist_w, touch_w, wall_tally,
+                   wall_type, wall_params, wall_kin, wall_mat, hist_w, slot_wall, wall_tally,
                    tri, tri_wall, m_lo, m_inv_cell, m_dims, m_cell_start, m_tri_index,
                    slot_tri, hist_m, wall_near):
     """Pass 1: owned pairs, walls, meshes, gravity and external forces on particle i.
@@ -89,7 +93,8 @@ def dem_force_body(i, x, v, w, radius, mass, inertia, mat, force, torque, f_ext,
     touch (M,) int8; share (M, 6) [N, N m]; coll (N, COLL_WIDTH); pp (n_mat, n_mat,
     PAIR_WIDTH); models (3,) int32 [normal, tangential, rolling]; gravity (3,) [m/s^2];
     wall_type (n_w,) int32; wall_params (n_w, P); wall_kin (n_w, 9); wall_mat (n_w,)
-    int32; hist_w (N, n_w, H); touch_w (N, n_w) int8; wall_tally (N, n_w,
+    int32; wall contact history: slot_wall (N, KW) int32 (wall of each slot, -1 free),
+    hist_w (N, KW, H) (KW = :data:`WALL_SLOTS`, or fewer walls); wall_tally (N, n_w,
     WALL_TALLY_WIDTH); mesh: tri (T, 9) vertices, tri_wall (T,) int32 wall index, grid
     m_lo (3,), m_inv_cell, m_dims (3,) int64, m_cell_start, m_tri_index (CSR);
     slot_tri (N, S) int32 (-1 = free), hist_m (N, S, H) (see :mod:`.mesh_walls`);
@@ -206,6 +211,7 @@ def dem_force_body(i, x, v, w, radius, mass, inertia, mat, force, torque, f_ext,
     coll[i, CT_NOW + 1] = pp_fn
     coll[i, CT_NOW + 2] = pp_ft
     near = wall_near[i]
+    n_ws = slot_wall.shape[1]
     for wi in range(wall_type.shape[0]):
         if wall_type[wi] == MESH_TYPE:  # handled by mesh_contacts, which accumulates
             wall_tally[i, wi, 2] = 0.0
@@ -214,38 +220,54 @@ def dem_force_body(i, x, v, w, radius, mass, inertia, mat, force, torque, f_ext,
         if wi < 63 and ((near >> wi) & 1) == 0:
             continue
         delta, nx, ny, nz, px, py, pz = wall_contact(wall_type[wi], wall_params, wi, xi, yi, zi, ri)
+        q = -1  # this wall's history slot
+        for qs in range(n_ws):
+            if slot_wall[i, qs] == wi:
+                q = qs
         if delta <= 0.0:
-            if touch_w[i, wi] != 0:
-                touch_w[i, wi] = 0
+            if q >= 0:
+                slot_wall[i, q] = -1
                 for h in range(hist_w.shape[2]):
-                    hist_w[i, wi, h] = 0.0
+                    hist_w[i, q, h] = 0.0
             wall_tally[i, wi, 2] = 0.0
             wall_tally[i, wi, 3] = 0.0
             continue
         vrx, vry, vrz, wwx, wwy, wwz = wall_relative_velocity(wall_kin, wi, px, py, pz, v, w, i, ri,
                                                               nx, ny, nz)
-        if touch_w[i, wi] == 0:
-            touch_w[i, wi] = 1
-            wall_tally[i, wi, 0] += 1.0
-            wall_tally[i, wi, 1] += max(-(vrx * nx + vry * ny + vrz * nz), 0.0)
+        if q < 0:  # new contact: take a free slot (none free: no history, not counted)
+            for qs in range(n_ws):
+                if q < 0 and slot_wall[i, qs] < 0:
+                    q = qs
+            if q >= 0:
+                slot_wall[i, q] = wi
+                wall_tally[i, wi, 0] += 1.0
+                wall_tally[i, wi, 1] += max(-(vrx * nx + vry * ny + vrz * nz), 0.0)
+        s0 = 0.0
+        s1 = 0.0
+        s2 = 0.0
         r0 = 0.0
         r1 = 0.0
         r2 = 0.0
-        if epsd:
-            r0 = hist_w[i, wi, 3]
-            r1 = hist_w[i, wi, 4]
-            r2 = hist_w[i, wi, 5]
+        if q >= 0:
+            s0 = hist_w[i, q, 0]
+            s1 = hist_w[i, q, 1]
+            s2 = hist_w[i, q, 2]
+            if epsd:
+                r0 = hist_w[i, q, 3]
+                r1 = hist_w[i, q, 4]
+                r2 = hist_w[i, q, 5]
         Fn, ftx, fty, ftz, mrx, mry, mrz, s0, s1, s2, r0, r1, r2, ft = contact_response(
             normal_id, tang_id, roll_id, pp, mi, wall_mat[wi], delta, nx, ny, nz,
-            vrx, vry, vrz, w[i, 0] - wwx, w[i, 1] - wwy, w[i, 2] - wwz,
-            ri, m_i, I_i, hist_w[i, wi, 0], hist_w[i, wi, 1], hist_w[i, wi, 2], r0, r1, r2, dt)
-        hist_w[i, wi, 0] = s0
-        hist_w[i, wi, 1] = s1
-        hist_w[i, wi, 2] = s2
-        if epsd:
-            hist_w[i, wi, 3] = r0
-            hist_w[i, wi, 4] = r1
-            hist_w[i, wi, 5] = r2
+            vrx, vry, vrz, wix - wwx, wiy - wwy, wiz - wwz,
+            ri, m_i, I_i, s0, s1, s2, r0, r1, r2, dt)
+        if q >= 0:
+            hist_w[i, q, 0] = s0
+            hist_w[i, q, 1] = s1
+            hist_w[i, q, 2] = s2
+            if epsd:
+                hist_w[i, q, 3] = r0
+                hist_w[i, q, 4] = r1
+                hist_w[i, q, 5] = r2
         wall_tally[i, wi, 2] = Fn
         wall_tally[i, wi, 3] = ft
         fx, fy, fz, tx, ty, tz = add_contact(fx, fy, fz, tx, ty, tz, Fn, nx, ny, nz,

@@ -140,7 +140,7 @@ class DEMSolver:
                        state.inertia, state.material, state.force, state.torque, state.f_ext,
                        nl.start, nl.j, nl.hist, nl.touch, nl.share, state.coll, self.pp,
                        self.models, dt, self.gravity, self.wall_type, self.wall_params,
-                       self.wall_kin, self.wall_mat, state.hist_w, state.touch_w,
+                       self.wall_kin, self.wall_mat, state.hist_w, state.slot_wall,
                        state.wall_tally, self.tri, self.tri_wall, self.m_lo, self.m_inv_cell,
                        self.m_dims, self.m_cell_start, self.m_tri_index, state.slot_tri,
                        state.hist_m, state.wall_near)

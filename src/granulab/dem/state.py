@@ -24,8 +24,9 @@ residence       (N, 4)       with a spray only (:meth:`add_array`): spray-zone t
                              [s], exits, first entry, last exit [s] (:mod:`granulab.spray`)
 spray           (N, 3)       with a spray only: liquid received [kg] (cumulative), spray
                              hits (droplets or spray events), wetted surface fraction [-]
-hist_w          (N, n_w, H)  particle-wall tangential (+ rolling) spring
-touch_w         (N, n_w)     int8 particle-wall contact flag
+slot_wall       (N, KW) int32 wall of each wall-contact history slot (-1 = free);
+                             KW = min(n_w, dem.forces.WALL_SLOTS)
+hist_w          (N, KW, H)   particle-wall tangential (+ rolling) spring of each slot
 wall_tally      (N, n_w, 4)  per wall: impacts, sum impact speed, current normal and
                              tangential force [N]
 slot_tri        (N, S) int32 triangle of each mesh-contact history slot (-1 = free)
@@ -42,7 +43,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..backend import Backend
-from .forces import COLL_WIDTH, WALL_TALLY_WIDTH
+from .forces import COLL_WIDTH, WALL_SLOTS, WALL_TALLY_WIDTH
 from .mesh_walls import MESH_SLOTS
 from .neighbors import NeighborList
 
@@ -73,8 +74,9 @@ class ParticleState:
             setattr(self, name, xp.zeros((0, *shape)))
         self.coll = xp.zeros((n, COLL_WIDTH), dtype=np.float32)  # counts exact to 2^24
         nw = max(n_walls, 1)
-        self.hist_w = xp.zeros((n, nw, history_width))
-        self.touch_w = xp.zeros((n, nw), dtype=np.int8)
+        kw = min(nw, WALL_SLOTS)
+        self.slot_wall = xp.full((n, kw), -1, dtype=np.int32)
+        self.hist_w = xp.zeros((n, kw, history_width))
         self.wall_tally = xp.zeros((n, nw, WALL_TALLY_WIDTH), dtype=np.float32)  # counts exact to 2^24
         ns = MESH_SLOTS if mesh else 0
         self.slot_tri = xp.full((n, ns), -1, dtype=np.int32)
@@ -87,8 +89,8 @@ class ParticleState:
 
     # --- per-particle array bookkeeping ---------------------------------------------
     def particle_array_names(self) -> list[str]:
-        return [*FIELDS_3, *FIELDS_1, *FIELDS_INT, "coll", "hist_w",
-                "touch_w", "wall_tally", "slot_tri", "hist_m", "wall_near", *self._extra]
+        return [*FIELDS_3, *FIELDS_1, *FIELDS_INT, "coll", "slot_wall", "hist_w",
+                "wall_tally", "slot_tri", "hist_m", "wall_near", *self._extra]
 
     @property
     def has_gas_arrays(self) -> bool:
@@ -133,7 +135,7 @@ class ParticleState:
             a = getattr(self, name)[keep]
             if n_new:
                 pad = xp.zeros((n_new,) + a.shape[1:], dtype=a.dtype)
-                if name == "slot_tri":
+                if name in ("slot_tri", "slot_wall"):
                     pad[...] = -1
                 elif name in self._extra and self._extra[name][2] != 0:
                     pad[...] = self._extra[name][2]
@@ -204,6 +206,11 @@ class ParticleState:
                   contacts_valid: bool) -> None:
         """Inverse of :meth:`to_host` (exact restart)."""
         xp = self.be.xp
+        if "touch_w" in d:  # checkpoint with one wall-history row per wall: to slots
+            d = dict(d)
+            d["slot_wall"], d["hist_w"] = _wall_slots(np.asarray(d.pop("touch_w")),
+                                                      np.asarray(d["hist_w"]),
+                                                      int(self.slot_wall.shape[1]))
         for name in self.particle_array_names():
             setattr(self, name, xp.asarray(d[name]))
         start, j, hist, touch = d["nl_start"], d["nl_j"], d["nl_hist"], d["nl_touch"]
@@ -225,3 +232,19 @@ def _owner_slots(start: np.ndarray, j: np.ndarray, hist: np.ndarray, touch: np.n
     new_start = np.zeros(n + 1, dtype=np.int64)
     new_start[1:] = np.cumsum(np.bincount(owner[keep], minlength=n))
     return new_start, j[keep], hist[keep], np.minimum(touch[keep], 1).astype(np.int8)
+
+
+def _wall_slots(touch_w: np.ndarray, hist_w: np.ndarray, kw: int):
+    """(slot_wall (N, kw), hist_w (N, kw, H)) from per-wall flags (N, n_w) and springs
+    (N, n_w, H) of granulab <= 0.1 checkpoints: the touching walls in wall order."""
+    n, nw = touch_w.shape
+    slot = np.full((n, kw), -1, dtype=np.int32)
+    hist = np.zeros((n, kw, hist_w.shape[2]))
+    fill = np.zeros(n, dtype=np.int64)
+    for wi in range(nw):
+        take = (touch_w[:, wi] != 0) & (fill < kw)
+        rows = np.nonzero(take)[0]
+        slot[rows, fill[rows]] = wi
+        hist[rows, fill[rows]] = hist_w[rows, wi]
+        fill[rows] += 1
+    return slot, hist
