@@ -80,6 +80,45 @@ def wall_relative_velocity(wall_kin, wi, px, py, pz, v, w, i, ri, nx, ny, nz):
             v[i, 2] - ri * cz - (wall_kin[wi, 2] + uz), wwx, wwy, wwz)
 
 
+@physics(inline=True)  # takes the history array: IR-inlined, else a real call per contact
+def slot_contact_response(normal_id, tang_id, roll_id, pp, mi, mj, delta, nx, ny, nz,
+                          vrx, vry, vrz, wrx, wry, wrz, R_star, m_star, I_star, hist_s, i, q,
+                          dt):
+    """:func:`contact_response` of a wall or mesh contact whose springs live in history
+    slot q of particle i, hist_s (N, S, H): loaded before, stored after; q < 0 (no free
+    slot) computes with zero springs and stores nothing.
+
+    Returns (Fn, Ftx, Fty, Ftz, Mrx, Mry, Mrz, |F_t|) as :func:`contact_response`.
+    """
+    s0 = 0.0
+    s1 = 0.0
+    s2 = 0.0
+    r0 = 0.0
+    r1 = 0.0
+    r2 = 0.0
+    epsd = hist_s.shape[2] > 3
+    if q >= 0:
+        s0 = hist_s[i, q, 0]
+        s1 = hist_s[i, q, 1]
+        s2 = hist_s[i, q, 2]
+        if epsd:
+            r0 = hist_s[i, q, 3]
+            r1 = hist_s[i, q, 4]
+            r2 = hist_s[i, q, 5]
+    Fn, ftx, fty, ftz, mrx, mry, mrz, s0, s1, s2, r0, r1, r2, ft = contact_response(
+        normal_id, tang_id, roll_id, pp, mi, mj, delta, nx, ny, nz, vrx, vry, vrz,
+        wrx, wry, wrz, R_star, m_star, I_star, s0, s1, s2, r0, r1, r2, dt)
+    if q >= 0:
+        hist_s[i, q, 0] = s0
+        hist_s[i, q, 1] = s1
+        hist_s[i, q, 2] = s2
+        if epsd:
+            hist_s[i, q, 3] = r0
+            hist_s[i, q, 4] = r1
+            hist_s[i, q, 5] = r2
+    return Fn, ftx, fty, ftz, mrx, mry, mrz, ft
+
+
 @kernel
 def dem_force_body(i, x, v, w, radius, mass, inertia, mat, force, torque, f_ext,
                    nbr_start, nbr_j, hist, touch, share, coll, pp, models, dt, gravity,
@@ -242,32 +281,9 @@ def dem_force_body(i, x, v, w, radius, mass, inertia, mat, force, torque, f_ext,
                 slot_wall[i, q] = wi
                 wall_tally[i, wi, 0] += 1.0
                 wall_tally[i, wi, 1] += max(-(vrx * nx + vry * ny + vrz * nz), 0.0)
-        s0 = 0.0
-        s1 = 0.0
-        s2 = 0.0
-        r0 = 0.0
-        r1 = 0.0
-        r2 = 0.0
-        if q >= 0:
-            s0 = hist_w[i, q, 0]
-            s1 = hist_w[i, q, 1]
-            s2 = hist_w[i, q, 2]
-            if epsd:
-                r0 = hist_w[i, q, 3]
-                r1 = hist_w[i, q, 4]
-                r2 = hist_w[i, q, 5]
-        Fn, ftx, fty, ftz, mrx, mry, mrz, s0, s1, s2, r0, r1, r2, ft = contact_response(
+        Fn, ftx, fty, ftz, mrx, mry, mrz, ft = slot_contact_response(
             normal_id, tang_id, roll_id, pp, mi, wall_mat[wi], delta, nx, ny, nz,
-            vrx, vry, vrz, wix - wwx, wiy - wwy, wiz - wwz,
-            ri, m_i, I_i, s0, s1, s2, r0, r1, r2, dt)
-        if q >= 0:
-            hist_w[i, q, 0] = s0
-            hist_w[i, q, 1] = s1
-            hist_w[i, q, 2] = s2
-            if epsd:
-                hist_w[i, q, 3] = r0
-                hist_w[i, q, 4] = r1
-                hist_w[i, q, 5] = r2
+            vrx, vry, vrz, wix - wwx, wiy - wwy, wiz - wwz, ri, m_i, I_i, hist_w, i, q, dt)
         wall_tally[i, wi, 2] = Fn
         wall_tally[i, wi, 3] = ft
         fx, fy, fz, tx, ty, tz = add_contact(fx, fy, fz, tx, ty, tz, Fn, nx, ny, nz,
@@ -275,7 +291,7 @@ def dem_force_body(i, x, v, w, radius, mass, inertia, mat, force, torque, f_ext,
 
     if tri.shape[0] > 0:
         fx, fy, fz, tx, ty, tz = mesh_contacts(
-            i, xi, yi, zi, ri, m_i, I_i, mi, v, w, pp, normal_id, tang_id, roll_id, epsd, dt,
+            i, xi, yi, zi, ri, m_i, I_i, mi, v, w, pp, normal_id, tang_id, roll_id, dt,
             wall_kin, wall_mat, wall_tally, tri, tri_wall, m_lo, m_inv_cell, m_dims,
             m_cell_start, m_tri_index, slot_tri, hist_m, fx, fy, fz, tx, ty, tz)
 
@@ -297,8 +313,8 @@ def _on_triangle(qx, qy, qz, tri, t, tol):
 
 
 @physics
-def mesh_contacts(i, xi, yi, zi, ri, m_i, I_i, mi, v, w, pp, normal_id, tang_id, roll_id, epsd,
-                  dt, wall_kin, wall_mat, wall_tally, tri, tri_wall, m_lo, m_inv_cell, m_dims,
+def mesh_contacts(i, xi, yi, zi, ri, m_i, I_i, mi, v, w, pp, normal_id, tang_id, roll_id, dt,
+                  wall_kin, wall_mat, wall_tally, tri, tri_wall, m_lo, m_inv_cell, m_dims,
                   m_cell_start, m_tri_index, slot_tri, hist_m, fx, fy, fz, tx, ty, tz):
     """Add the triangle-mesh contacts of particle i (dedup rule in :mod:`.mesh_walls`)."""
     cx, cy, cz = cell_coords(xi, yi, zi, m_lo, m_inv_cell, m_dims)
@@ -351,40 +367,19 @@ def mesh_contacts(i, xi, yi, zi, ri, m_i, I_i, mi, v, w, pp, normal_id, tang_id,
                     break
         vrx, vry, vrz, wwx, wwy, wwz = wall_relative_velocity(wall_kin, wi, qx, qy, qz, v, w, i, ri,
                                                               nx, ny, nz)
-        s0 = 0.0
-        s1 = 0.0
-        s2_ = 0.0
-        r0 = 0.0
-        r1 = 0.0
-        r2 = 0.0
         if k >= 0:
             seen |= 1 << k
             if new:
                 slot_tri[i, k] = t
                 for h in range(hist_m.shape[2]):
                     hist_m[i, k, h] = 0.0
-            s0 = hist_m[i, k, 0]
-            s1 = hist_m[i, k, 1]
-            s2_ = hist_m[i, k, 2]
-            if epsd:
-                r0 = hist_m[i, k, 3]
-                r1 = hist_m[i, k, 4]
-                r2 = hist_m[i, k, 5]
         if new:
             wall_tally[i, wi, 0] += 1.0
             wall_tally[i, wi, 1] += max(-(vrx * nx + vry * ny + vrz * nz), 0.0)
-        Fn, ftx, fty, ftz, mrx, mry, mrz, s0, s1, s2_, r0, r1, r2, ft = contact_response(
+        Fn, ftx, fty, ftz, mrx, mry, mrz, ft = slot_contact_response(
             normal_id, tang_id, roll_id, pp, mi, wall_mat[wi], delta, nx, ny, nz,
-            vrx, vry, vrz, w[i, 0] - wwx, w[i, 1] - wwy, w[i, 2] - wwz,
-            ri, m_i, I_i, s0, s1, s2_, r0, r1, r2, dt)
-        if k >= 0:
-            hist_m[i, k, 0] = s0
-            hist_m[i, k, 1] = s1
-            hist_m[i, k, 2] = s2_
-            if epsd:
-                hist_m[i, k, 3] = r0
-                hist_m[i, k, 4] = r1
-                hist_m[i, k, 5] = r2
+            vrx, vry, vrz, w[i, 0] - wwx, w[i, 1] - wwy, w[i, 2] - wwz, ri, m_i, I_i, hist_m, i,
+            k, dt)
         wall_tally[i, wi, 2] += Fn
         wall_tally[i, wi, 3] += ft
         fx, fy, fz, tx, ty, tz = add_contact(fx, fy, fz, tx, ty, tz, Fn, nx, ny, nz,

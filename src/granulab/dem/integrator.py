@@ -24,20 +24,27 @@ def drag_half_kick(v_a, f_a, beta, u_a, h):
     return (v_a + h * (f_a + beta * u_a)) / (1.0 + h * beta)
 
 
+@physics(inline=True)  # takes the arrays: a real call per particle unless IR-inlined
+def half_kick(i, v, w, force, torque, h, hr, coupled, drag_beta, u_gas):
+    """Half kick of particle i: v += h F (with implicit drag when ``coupled``),
+    omega += hr T; h = dt/(2m) [s/kg], hr = dt/(2I) [s/(kg m^2)]."""
+    for a in range(3):
+        if coupled != 0:
+            v[i, a] = drag_half_kick(v[i, a], force[i, a], drag_beta[i], u_gas[i, a], h)
+        else:
+            v[i, a] += h * force[i, a]
+        w[i, a] += hr * torque[i, a]
+
+
 @kernel(light=True)
 def kick_drift_body(i, x, v, w, force, torque, mass, inertia, fixed, dt, x_ref, disp2,
                     coupled, drag_beta, u_gas):
     """First half kick of v and omega, drift of x by a full step, and the squared
     displacement since the last neighbour rebuild (``disp2``, for the skin check)."""
     if fixed[i] == 0:
-        h = 0.5 * dt / mass[i]
-        hr = 0.5 * dt / inertia[i]
+        half_kick(i, v, w, force, torque, 0.5 * dt / mass[i], 0.5 * dt / inertia[i], coupled,
+                  drag_beta, u_gas)
         for a in range(3):
-            if coupled != 0:
-                v[i, a] = drag_half_kick(v[i, a], force[i, a], drag_beta[i], u_gas[i, a], h)
-            else:
-                v[i, a] += h * force[i, a]
-            w[i, a] += hr * torque[i, a]
             x[i, a] += dt * v[i, a]
     dx = x[i, 0] - x_ref[i, 0]
     dy = x[i, 1] - x_ref[i, 1]
@@ -47,15 +54,7 @@ def kick_drift_body(i, x, v, w, force, torque, mass, inertia, fixed, dt, x_ref, 
 
 @kernel(light=True)
 def kick_body(i, v, w, force, torque, mass, inertia, fixed, dt, coupled, drag_beta, u_gas):
-    """Second half kick of v and omega with the new forces.  (The kick is written out in
-    both bodies: a physics function taking the arrays would be a real call per particle
-    on the CPU -- numba passes every array as a struct -- and cost 5x the arithmetic.)"""
+    """Second half kick of v and omega with the new forces."""
     if fixed[i] == 0:
-        h = 0.5 * dt / mass[i]
-        hr = 0.5 * dt / inertia[i]
-        for a in range(3):
-            if coupled != 0:
-                v[i, a] = drag_half_kick(v[i, a], force[i, a], drag_beta[i], u_gas[i, a], h)
-            else:
-                v[i, a] += h * force[i, a]
-            w[i, a] += hr * torque[i, a]
+        half_kick(i, v, w, force, torque, 0.5 * dt / mass[i], 0.5 * dt / inertia[i], coupled,
+                  drag_beta, u_gas)

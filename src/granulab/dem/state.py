@@ -92,10 +92,6 @@ class ParticleState:
         return [*FIELDS_3, *FIELDS_1, *FIELDS_INT, "coll", "slot_wall", "hist_w",
                 "wall_tally", "slot_tri", "hist_m", "wall_near", *self._extra]
 
-    @property
-    def has_gas_arrays(self) -> bool:
-        return "u_gas" in self._extra
-
     def add_gas_arrays(self) -> None:
         """Allocate f_ext, u_gas, drag_beta (zero) for a gas coupling: a DEM-only run does
         not hold them (the kernels see empty arrays and skip those terms)."""
