@@ -72,6 +72,14 @@ def test_continuous_models_close_the_liquid_ledger(tmp_path, model):
     np.testing.assert_array_equal(liquid, spray[:, 0])
     assert led["on_particles"] > 0.1 * led["sprayed"]      # the layer intercepts the cone
     assert np.all((spray[:, 2] >= 0) & (spray[:, 2] <= 1)) and spray[:, 2].max() > 0
+    # the run's liquid ledger closes to round-off and is written per output to results.h5
+    row = sim.context.ledgers["liquid"].row()
+    assert row["in_sprayed"] == led["sprayed"] and row["out_overspray"] == led["overspray"]
+    assert row["stock_on_particles"] == pytest.approx(liquid.sum(), rel=1e-14)
+    assert row["relative_residual"] < 1e-12
+    with ResultsStore(tmp_path / "out" / "results.h5", "r") as store:
+        series = store.read_series("ledger_liquid")
+    assert len(series["time"]) >= 1 and np.all(np.abs(series["relative_residual"]) < 1e-12)
 
 
 def test_droplets_conserve_liquid_and_resume_bit_identically(tmp_path):
@@ -94,6 +102,14 @@ def test_droplets_conserve_liquid_and_resume_bit_identically(tmp_path):
     assert total == pytest.approx(led["sprayed"], rel=1e-12)
     assert liquid.sum() == pytest.approx(led["on_particles"], rel=1e-12)
     assert led["on_particles"] > 0
+    # the ledger (airborne held; walls and lost out) closes, also across the restart
+    row = ref.context.ledgers["liquid"].row()
+    assert row["stock_airborne"] == led["airborne"] and row["out_on_walls"] == led["on_walls"]
+    assert row["relative_residual"] < 1e-12
+    with ResultsStore(tmp_path / "cut" / "results.h5", "r") as store:
+        resumed = store.read_series("ledger_liquid")
+    assert resumed["time"][-1] == pytest.approx(0.06) and np.all(np.abs(resumed["relative_residual"]) < 1e-12)
+    assert resumed["in_sprayed"][-1] == pytest.approx(led["sprayed"], rel=1e-14)
     a, b = (load_latest_checkpoint(tmp_path / d) for d in ("ref", "cut"))
     for k in ("liquid", "spray", "x", "v"):
         assert np.array_equal(a.arrays[k], b.arrays[k]), k

@@ -266,7 +266,7 @@ def test_declared_fields_match_the_state_and_the_gas_solver(tmp_path):
     for blk in case.particles:
         blk.count = 50
     sim = Simulation(case, out_dir=tmp_path / "o", device="cpu")
-    assert [s.name for s in sim.subsystems] == ["dem", "gas", "coupling", "spray", "probes"]
+    assert [s.name for s in sim.subsystems] == ["dem", "gas", "coupling", "spray", "probes", "ledgers"]
     declared = {}
     for s in sim.subsystems:
         for f in s.fields():
@@ -314,7 +314,13 @@ def test_allocation_checks_and_registration_order():
             name = "late"
 
         register_subsystem(Late, before="probes")
-        assert list(SUBSYSTEMS)[-2:] == ["late", "probes"]
+        assert list(SUBSYSTEMS)[-3:] == ["late", "probes", "ledgers"]
+
+        class Plain(Subsystem):
+            name = "plain"
+
+        register_subsystem(Plain)  # without `before`: still ahead of the ledgers
+        assert list(SUBSYSTEMS)[-3:] == ["probes", "plain", "ledgers"]
         with pytest.raises(ValueError, match="no such subsystem"):
             register_subsystem(Late, before="nope")
     finally:

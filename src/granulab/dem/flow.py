@@ -41,6 +41,8 @@ class ParticleFlow:
             self.outlets.append((o.name, OutletRemoval(region), max(1, round(o.interval / dt))))
         self.last_t = {}
         self.next_pid = 0
+        # cumulative totals carried out by all outlets (conservation ledgers) [kg]
+        self.removed = {"mass": 0.0, "liquid": 0.0}
 
     def __bool__(self) -> bool:
         return bool(self.pours or self.outlets)
@@ -55,6 +57,8 @@ class ParticleFlow:
             mask = outlet.select(be.to_host(state.x)) if state.n else np.zeros(0, bool)
             if mask.any():
                 keep = np.nonzero(~mask)[0]
+                self.removed["mass"] += float(be.to_host(state.mass)[mask].sum())
+                self.removed["liquid"] += float(be.to_host(state.liquid)[mask].sum())
                 state.resize(keep)
                 changed = True
                 log.info("outlet %s: removed %d particles (total %d)", name, int(mask.sum()),
@@ -91,7 +95,7 @@ class ParticleFlow:
     def state_dict(self) -> dict:
         return {"pours": {n: {"n_inserted": ins.n_inserted, "backlog": ins.backlog} for n, ins, _, _ in self.pours},
                 "outlets": {n: o.n_removed for n, o, _ in self.outlets},
-                "last_t": self.last_t, "next_pid": self.next_pid}
+                "last_t": self.last_t, "next_pid": self.next_pid, "removed": dict(self.removed)}
 
     def load_state_dict(self, d: dict) -> None:
         for n, ins, _, _ in self.pours:
@@ -101,3 +105,4 @@ class ParticleFlow:
             o.n_removed = d["outlets"][n]
         self.last_t = dict(d["last_t"])
         self.next_pid = int(d["next_pid"])
+        self.removed = {k: float(v) for k, v in d.get("removed", {"mass": 0.0, "liquid": 0.0}).items()}

@@ -44,6 +44,8 @@ from typing import Any, ClassVar, Literal, Mapping, Protocol, runtime_checkable
 
 import numpy as np
 
+from ..ledger import Ledger
+
 __all__ = ["FieldSpec", "LOCATIONS", "Outputs", "RunContext", "Subsystem", "SubsystemProtocol",
            "SUBSYSTEMS", "register_subsystem", "HOOKS"]
 
@@ -135,6 +137,17 @@ class RunContext:
         self.dt = float(dt)
         self.subsystems: dict[str, Subsystem] = {}
         self.outputs: Outputs | None = None
+        self.ledgers: dict[str, Ledger] = {}
+
+    def ledger(self, name: str, unit: str) -> Ledger:
+        """The run's conservation ledger ``name`` [``unit``], created on first use
+        (:mod:`granulab.ledger`); the ``ledgers`` subsystem writes and checkpoints it."""
+        led = self.ledgers.get(name)
+        if led is None:
+            led = self.ledgers[name] = Ledger(name, unit)
+        elif led.unit != unit:
+            raise ValueError(f"ledger {name!r} is in {led.unit!r}, not {unit!r}")
+        return led
 
     def get(self, name: str):
         """The built subsystem ``name`` (None when inactive or not built yet)."""
@@ -230,25 +243,32 @@ class Subsystem:
 
 #: name -> subsystem class, in run order (the loop drives them in this order)
 SUBSYSTEMS: dict[str, type[Subsystem]] = {}
+#: the subsystem that stays last in the run order (registered without ``before``, a
+#: subsystem goes just before it)
+LAST = "ledgers"
 
 
 def register_subsystem(cls: type[Subsystem] | None = None, *, before: str | None = None):
     """Class decorator: add ``cls`` to :data:`SUBSYSTEMS` under ``cls.name``, at the end
-    or just before the subsystem ``before`` (e.g. ``before="probes"``: the probes then
+    (before :data:`LAST`, the ledgers) or just before the subsystem ``before`` (e.g. ``before="probes"``: the probes then
     see what the new subsystem did in the same step)."""
 
     def add(c: type[Subsystem]) -> type[Subsystem]:
         if not c.name:
             raise ValueError(f"{c.__name__}: a subsystem needs a class attribute `name`")
         items = [(k, v) for k, v in SUBSYSTEMS.items() if k != c.name]
-        if before is None:
+        if before is None and c.name != LAST and LAST in SUBSYSTEMS:
+            before_ = LAST  # the ledgers stay last: they read what every other subsystem moved
+        else:
+            before_ = before
+        if before_ is None:
             items.append((c.name, c))
         else:
             names = [k for k, _ in items]
-            if before not in names:
+            if before_ not in names:
                 raise ValueError(f"register_subsystem({c.name!r}, before={before!r}): no such "
                                  f"subsystem; registered: {names}")
-            items.insert(names.index(before), (c.name, c))
+            items.insert(names.index(before_), (c.name, c))
         SUBSYSTEMS.clear()
         SUBSYSTEMS.update(items)
         return c

@@ -15,6 +15,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from ..dem.forces import COLL_WIDTH, CT_COUNT, WALL_TALLY_WIDTH, WT_FORCE, WT_IMPACTS
+from ..ledger import INFLOW, OUTFLOW
 from .base import FieldSpec, Outputs, RunContext, Subsystem, register_subsystem
 
 P = "per_particle"
@@ -323,6 +324,25 @@ class SpraySubsystem(Subsystem):
         self.spray = spray
         self.dt = ctx.dt
         self.coupling = ctx.get("coupling")
+        self._liquid_ledger(ctx)
+
+    def _liquid_ledger(self, ctx: RunContext) -> None:
+        """The ``liquid`` ledger [kg]: sprayed in; on the particles and (droplet model) in
+        flight held; overspray (continuous models), droplets on the walls or lost
+        (droplet model), and liquid on particles taken out by outlets leave."""
+        led, sp, state = ctx.ledger("liquid", "kg"), self.spray, ctx.state
+        be = ctx.backend
+        led.add_flow("sprayed", INFLOW, lambda: sp.ledger["sprayed"])
+        led.add_stock("on_particles", lambda: float(be.xp.sum(state.liquid)) if state.n else 0.0)
+        if sp.droplets:
+            led.add_stock("airborne", lambda: sp.ledger.get("airborne", 0.0))
+            led.add_flow("on_walls", OUTFLOW, lambda: sp.ledger.get("on_walls", 0.0))
+            led.add_flow("lost", OUTFLOW, lambda: sp.ledger.get("lost", 0.0))
+        else:
+            led.add_flow("overspray", OUTFLOW, lambda: sp.ledger["overspray"])
+        flow = ctx.get("dem").flow
+        if flow.outlets:
+            led.add_flow("outlets", OUTFLOW, lambda: flow.removed["liquid"])
 
     @classmethod
     def build(cls, case, ctx):
