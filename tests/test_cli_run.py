@@ -161,7 +161,7 @@ def test_interrupted_run_resumes_bit_identically(tmp_path, sig):
 
 @pytest.mark.parametrize("name", [p.relative_to(CASES_DIR).with_suffix("").as_posix()
                                   for p in sorted(CASES_DIR.rglob("*.toml"))
-                                  if p.relative_to(CASES_DIR).parts[0] != "flowsheets"])
+                                  if p.relative_to(CASES_DIR).parts[0] not in ("flowsheets", "studies")])
 def test_every_shipped_case_runs_a_few_steps(tmp_path, name):
     from granulab.config import load_case
     from granulab.simulation import Simulation

@@ -14,7 +14,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 @pytest.mark.parametrize("path", [p for p in sorted(CASES_DIR.rglob("*.toml"))
-                                  if p.relative_to(CASES_DIR).parts[0] != "flowsheets"], ids=lambda p: p.stem)
+                                  if p.relative_to(CASES_DIR).parts[0] not in ("flowsheets", "studies")], ids=lambda p: p.stem)
 def test_shipped_case_round_trips_through_toml(path, tmp_path):
     case = load_case(path)
     again = tmp_path / "again.toml"

@@ -16,11 +16,12 @@ import typer
 from rich.console import Console
 from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
-from .clikit import CASES_DIR, console
+from .clikit import CASES_DIR, NON_CASE_DIRS, console
 from .clikit import fail as _fail
 from .clikit import setup_logging as _setup_logging
 from .flowsheet.cli import flowsheet_command
 from .pbm.cli import pbm as pbm_command
+from .study.cli import study_command
 from .errors import EXIT_BAD_INPUT, EXIT_DIVERGED, EXIT_INTERRUPTED, CaseError, SimulationDiverged
 
 # rich_markup_mode=None: help texts are plain text, so units in brackets ("[s]", "[m]")
@@ -42,7 +43,7 @@ def shipped_cases() -> list[tuple[str, Path, str]]:
 
     out = []
     for p in sorted(CASES_DIR.rglob("*.toml")):
-        if p.relative_to(CASES_DIR).parts[0] == "flowsheets":  # flowsheet files, not CFD-DEM cases
+        if p.relative_to(CASES_DIR).parts[0] in NON_CASE_DIRS:  # flowsheet and study files, not CFD-DEM cases
             continue
         try:
             desc = tomllib.loads(p.read_text()).get("case", {}).get("description", "")
@@ -369,6 +370,7 @@ def bench_coupled(case: str = typer.Argument("fluidisation/bubbling_pseudo2d", h
 
 
 app.command("pbm")(pbm_command)
+app.command("study")(study_command)
 
 
 def main() -> None:

@@ -14,6 +14,8 @@ from rich.logging import RichHandler
 console = Console(stderr=True)
 
 CASES_DIR = Path(__file__).resolve().parent / "cases"
+#: folders of CASES_DIR that hold other files than CFD-DEM cases (flowsheets, studies)
+NON_CASE_DIRS = ("flowsheets", "studies")
 
 
 def setup_logging(verbose: bool) -> None:

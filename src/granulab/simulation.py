@@ -166,7 +166,10 @@ class Simulation:
         rows = list(csv.reader(path.read_text().splitlines()))
         if not rows:
             return
-        kept = [rows[0]] + [r for r in rows[1:] if r and float(r[0]) < t - 1e-15]
+        # keep the rows up to and including t (the row at the checkpoint's time was written
+        # before the checkpoint and is not written again), as ResultsStore.truncate_after
+        # does; the tolerance covers the 10 digits of the csv, far below an output interval
+        kept = [rows[0]] + [r for r in rows[1:] if r and float(r[0]) <= t + 1e-9 * abs(t) + 1e-15]
         buf = _io.StringIO()
         csv.writer(buf).writerows(kept)
         atomic_write_text(path, buf.getvalue())
