@@ -109,13 +109,15 @@ apparatus.params.velocity = [1.12, 1.68]      # TOML dotted key (unquoted) = quo
 
 
 def _kill_when_running(run_dir: Path, killed: dict, timeout: float = 180.0) -> None:
-    """SIGKILL the worker process running ``run_dir`` once the run has written its
-    checkpoint at step 100 of 200 (t = 0.0017 s; renamed into place only when complete)."""
+    """SIGKILL the worker process running ``run_dir`` once the run's ``latest``
+    checkpoint pointer names its checkpoint at step 100 of 200 (t = 0.0017 s; pointer and
+    checkpoint are replaced atomically, the pointer last)."""
     t0 = time.monotonic()
     while time.monotonic() - t0 < timeout:
         att = run_dir / "study-attempts.json"
-        ck = run_dir / "checkpoints" / "ckpt_000000000100.npz"
-        if att.is_file() and ck.is_file() and not (run_dir / "study-done.json").exists():
+        latest = run_dir / "checkpoints" / "latest"
+        if (att.is_file() and latest.is_file() and latest.read_text().strip() == "ckpt_000000000100.npz"
+                and not (run_dir / "study-done.json").exists()):
             try:
                 pid = json.loads(att.read_text())[-1]["pid"]
             except (ValueError, KeyError, IndexError):
@@ -216,6 +218,8 @@ BAD = [
      ["[materials.3.density] index 3 is out of range: the base case has 2 item(s)"]),
     ('base = "default"\noutputs = ["stats.particles"]\n[cluster]\nworkers = 0\n[grid]\n"run.dt" = [1e-5]\n',
      ["[cluster.workers]", "(got 0)"]),
+    ('base = "default"\noutputs = ["stats.particles"]\n[[runs]]\nname = "../evil"\n"run.dt" = 1e-5\n',
+     ["[runs] runs.0.name must be letters, digits", "(got '../evil')"]),
 ]
 
 

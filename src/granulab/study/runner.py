@@ -65,6 +65,14 @@ def _json_number(v) -> float | int | str | bool | None:
     return f if math.isfinite(f) else None
 
 
+def _nan_reduce(fn, values):
+    """``fn`` over the finite values (NaN when there are none, without a warning)."""
+    import numpy as np
+
+    v = values[np.isfinite(values)]
+    return fn(v) if v.size else math.nan
+
+
 def collect_outputs(run_dir: str | Path, outputs: list[str]) -> tuple[dict[str, Any], list[str]]:
     """The values of ``outputs`` (see :mod:`granulab.study.schema`) in ``run_dir``, and a
     message for each one that the run does not have (its value is None)."""
@@ -89,8 +97,10 @@ def collect_outputs(run_dir: str | Path, outputs: list[str]) -> tuple[dict[str, 
                 col = None
             else:
                 late = t >= t[0] + 0.5 * (t[-1] - t[0]) - 1e-12
-                value = float({"final": col[-1], "initial": col[0], "mean": np.nanmean(col[late]),
-                               "min": np.nanmin(col), "max": np.nanmax(col)}[stat])
+                pick = {"final": lambda c: c[-1], "initial": lambda c: c[0],
+                        "mean": lambda c, late=late: _nan_reduce(np.mean, c[late]),
+                        "min": lambda c: _nan_reduce(np.min, c), "max": lambda c: _nan_reduce(np.max, c)}[stat]
+                value = float(pick(col))
         elif source == "summary":
             if summary is None:
                 summary = Results(d).summary()
@@ -172,7 +182,7 @@ def execute_run(run_id: str, case_toml: str, run_dir: str, outputs: list[str]) -
             try:
                 sim = Simulation(d / "case.toml", resume=d)
                 summary = sim.run()
-            except OSError as err:  # e.g. results.h5 left unreadable by a killed worker
+            except (OSError, KeyError, ValueError) as err:  # e.g. results.h5 left unreadable by a killed worker
                 log.warning("study run %s: cannot resume (%s); starting again", run_id, err)
                 _clear(d, keep=(ATTEMPTS,))
                 t_resume = None

@@ -49,6 +49,7 @@ with file, key, value and what is allowed.
 """
 from __future__ import annotations
 
+import re
 from typing import Any
 
 from pydantic import Field, field_validator, model_validator
@@ -112,7 +113,8 @@ class ClusterSection(Strict):
 class StudySpec(Strict):
     """A parameter study: a base case, its run points, the outputs to tabulate."""
 
-    name: str = Field("study", min_length=1, description="short name (results/studies/<name>, the report)")
+    name: str = Field("study", pattern=r"^[A-Za-z0-9][A-Za-z0-9._-]*$",
+                      description="short name: letters, digits, . _ - (results/studies/<name>, the report)")
     description: str = Field("", description="free text")
     base: str = Field(..., min_length=1, description="base case: a TOML file relative to the study file, "
                                                      "or a shipped case name (granulab cases)")
@@ -156,8 +158,9 @@ class StudySpec(Strict):
     def _run_names(cls, runs: list[dict[str, Any]]):
         for k, r in enumerate(runs):
             name = r.get("name")
-            if name is not None and (not isinstance(name, str) or not name):
-                raise ValueError(f"runs.{k}.name must be a non-empty string (got {name!r})")
+            if name is not None and (not isinstance(name, str) or not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9._-]*", name)):
+                raise ValueError(f"runs.{k}.name must be letters, digits, '.', '_' or '-' (got {name!r}): "
+                                 "it names the run's directory")
             if not any(key != "name" for key in r):
                 raise ValueError(f"runs.{k} sets no case key; give at least one dotted key = value")
         return runs
