@@ -4,9 +4,10 @@
   gives summary.csv / summary.html whose numbers are the runs' own and follow the
   overrides (liquid sprayed = spray rate x end time; the spray zone's mass flow is the
   override; particle number conserved; the pressure drop differs with the velocity);
-* a worker killed (SIGKILL) mid-run: the study records the run as failed and finishes
-  the others; the same command then continues that run from its checkpoint (the result
-  bit-identical to an uninterrupted twin run) and leaves the finished runs alone;
+* a worker killed (SIGKILL) mid-run: the run is started again from its checkpoint; killed
+  again, it is recorded as failed and the others finish; the same command then continues
+  it from its checkpoint (the result bit-identical to an uninterrupted twin run) and
+  leaves the finished runs alone;
 * bad study files: clear messages naming file, key and value, exit code 2, nothing written.
 """
 from __future__ import annotations
@@ -108,28 +109,29 @@ apparatus.params.velocity = [1.12, 1.68]      # TOML dotted key (unquoted) = quo
     assert all(base64.b64decode(p)[:8] == b"\x89PNG\r\n\x1a\n" for p in pngs)
 
 
-def _kill_when_running(run_dir: Path, killed: dict, timeout: float = 180.0) -> None:
-    """SIGKILL the worker process running ``run_dir`` once the run's ``latest``
-    checkpoint pointer names its checkpoint at step 100 of 200 (t = 0.0017 s; pointer and
-    checkpoint are replaced atomically, the pointer last)."""
+def _kill_attempts(run_dir: Path, killed: list, kills: int = 2, timeout: float = 180.0) -> None:
+    """SIGKILL the worker process of each of the first ``kills`` attempts at the run in
+    ``run_dir``: the first once the run's ``latest`` checkpoint pointer names its
+    checkpoint at step 100 of 200 (t = 0.0017 s; checkpoint and pointer are replaced
+    atomically, the pointer last), each later one as soon as it has started."""
     t0 = time.monotonic()
-    while time.monotonic() - t0 < timeout:
-        att = run_dir / "study-attempts.json"
-        latest = run_dir / "checkpoints" / "latest"
-        if (att.is_file() and latest.is_file() and latest.read_text().strip() == "ckpt_000000000100.npz"
-                and not (run_dir / "study-done.json").exists()):
-            try:
-                pid = json.loads(att.read_text())[-1]["pid"]
-            except (ValueError, KeyError, IndexError):
-                time.sleep(0.01)
-                continue
-            os.kill(pid, signal.SIGKILL)
-            killed["pid"] = pid
-            return
+    while len(killed) < kills and time.monotonic() - t0 < timeout:
         time.sleep(0.01)
+        try:
+            att = json.loads((run_dir / "study-attempts.json").read_text())
+        except (OSError, ValueError):
+            continue
+        if len(att) != len(killed) + 1 or (run_dir / "study-done.json").exists():
+            continue
+        if not killed:
+            latest = run_dir / "checkpoints" / "latest"
+            if not latest.is_file() or latest.read_text().strip() != "ckpt_000000000100.npz":
+                continue
+        os.kill(att[-1]["pid"], signal.SIGKILL)
+        killed.append(att[-1]["pid"])
 
 
-def test_killed_worker_is_reported_and_the_same_command_finishes_the_study(tmp_path):
+def test_killed_worker_is_retried_reported_and_the_same_command_finishes_the_study(tmp_path):
     study = _write(tmp_path, f"""
 name = "kill"
 base = "default"
@@ -149,23 +151,29 @@ name = "other"
 
 [cluster]
 workers = 2
-retries = 0                 # a killed worker fails its run at once (no automatic restart)
+retries = 1                 # a run whose worker dies is started once more
 """)
     out = tmp_path / "out"
     runs = {n: out / "runs" / f"{i:03d}-{n}" for i, n in enumerate(("victim", "twin", "other"))}
-    killed: dict = {}
-    killer = threading.Thread(target=_kill_when_running, args=(runs["victim"], killed), daemon=True)
+    killed: list = []
+    # the victim's worker is killed mid-run, and again in the retry: the run fails
+    killer = threading.Thread(target=_kill_attempts, args=(runs["victim"], killed), daemon=True)
     killer.start()
     cli = CliRunner()
     first = cli.invoke(app, ["study", str(study), "--out", str(out)])
     killer.join(timeout=5)
-    assert "pid" in killed, first.output
+    assert len(killed) == 2, first.output
     assert first.exit_code == 5, first.output  # some runs failed
     man = {r["id"]: r for r in json.loads((out / "manifest.json").read_text())["runs"]}
     v = man["000-victim"]
-    assert v["status"] == "failed" and "worker process running it died" in v["error"] and v["attempts"] == 1
+    assert v["status"] == "failed" and v["attempts"] == 2
+    assert "worker process running it died (killed or out of memory) on each of 2 attempt(s)" in v["error"]
     assert not (runs["victim"] / "study-done.json").exists()
     assert (man["001-twin"]["status"], man["002-other"]["status"]) == ("done", "done")
+    att = json.loads((runs["victim"] / "study-attempts.json").read_text())
+    assert [a["pid"] for a in att] == killed
+    # the automatic retry continued from the checkpoint at step 100
+    assert att[0]["resumed_from"] is None and att[1]["resumed_from"] == pytest.approx(0.0017, rel=1e-12)
     before = {n: (runs[n] / "study-done.json").stat().st_mtime_ns for n in ("twin", "other")}
     att_before = {n: (runs[n] / "study-attempts.json").read_text() for n in ("twin", "other")}
 
@@ -178,18 +186,17 @@ retries = 0                 # a killed worker fails its run at once (no automati
     assert {n: (runs[n] / "study-done.json").stat().st_mtime_ns for n in ("twin", "other")} == before
     assert {n: (runs[n] / "study-attempts.json").read_text() for n in ("twin", "other")} == att_before
     assert (man["001-twin"]["attempts"], man["002-other"]["attempts"]) == (1, 1)
-    # the victim ran twice, the second time continued from its checkpoint ...
+    # the victim's third execution continued from its checkpoint ...
     att = json.loads((runs["victim"] / "study-attempts.json").read_text())
-    assert len(att) == 2 and man["000-victim"]["attempts"] == 2
-    assert att[0]["pid"] == killed["pid"] and att[0]["resumed_from"] is None
-    assert att[1]["resumed_from"] == pytest.approx(0.0017, rel=1e-12)
+    assert len(att) == 3 and man["000-victim"]["attempts"] == 3
+    assert att[2]["resumed_from"] == pytest.approx(0.0017, rel=1e-12)
     assert "resumed from checkpoint" in (runs["victim"] / "log.txt").read_text()
     # ... and ended bit-identical to its uninterrupted twin (CPU continuation is exact)
     assert (runs["victim"] / "stats.csv").read_text() == (runs["twin"] / "stats.csv").read_text()
     rows = {r["run"]: r for r in _csv_rows(out / "summary.csv")}
     assert rows["000-victim"]["stats.kinetic_energy.final"] == rows["001-twin"]["stats.kinetic_energy.final"]
     assert float(rows["002-other"]["stats.liquid_sprayed.final"]) == pytest.approx(3.28e-5 * END, rel=1e-12)
-    # a third call runs nothing
+    # a third call has nothing to run
     third = cli.invoke(app, ["study", str(study), "--out", str(out), "--dry-run"])
     assert third.exit_code == 0 and "3 runs (0 to run)" in third.output
 

@@ -134,6 +134,7 @@ def _check_finished(out: Path, runs: list[PlannedRun], where: str) -> dict[str, 
 
 
 def _start_client(spec: StudySpec, scheduler: str | None, workers: int | None, threads: int):
+    import dask
     from distributed import Client, LocalCluster
 
     address = scheduler or spec.cluster.scheduler
@@ -142,11 +143,16 @@ def _start_client(spec: StudySpec, scheduler: str | None, workers: int | None, t
         return Client(address, timeout="30s"), None
     n = workers or spec.cluster.workers or default_workers(threads)
     log.info("study: LocalCluster of %d worker process(es) x 1 run, NUMBA_NUM_THREADS = %d", n, threads)
-    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                           env={"NUMBA_NUM_THREADS": str(threads)},
-                           memory_limit=spec.cluster.memory_limit, dashboard_address=None,
-                           scheduler_kwargs={"allowed_failures": spec.cluster.retries},
-                           silence_logs=logging.ERROR)
+    # NUMBA_NUM_THREADS in the environment the worker processes are spawned with: set
+    # later (the nanny's env=), it would come after a script's top-level imports re-run
+    # in the spawned process (numba then started with its default and refuses the change)
+    env = {**dask.config.get("distributed.nanny.pre-spawn-environ", {}), "NUMBA_NUM_THREADS": str(threads)}
+    with dask.config.set({"distributed.nanny.pre-spawn-environ": env}):
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                               env={"NUMBA_NUM_THREADS": str(threads)},
+                               memory_limit=spec.cluster.memory_limit, dashboard_address=None,
+                               scheduler_kwargs={"allowed_failures": spec.cluster.retries},
+                               silence_logs=logging.ERROR)
     return Client(cluster), cluster
 
 
