@@ -79,8 +79,13 @@ def run(case: Optional[str] = typer.Argument(None, help="case TOML file or shipp
         contacts: bool = typer.Option(False, "--contacts",
                                       help="with --from: also take the contact history from the run's checkpoint at that time"),
         verbose: bool = typer.Option(False, "--verbose", "-v")):
-    """Run a case and write its results directory."""
+    """Run a case and write its results directory (under ``mpirun -n N`` the particles are
+    decomposed over the N ranks: docs/parallel.md)."""
     _setup_logging(verbose)
+    from .parallel import world_size
+
+    if world_size() > 1:
+        return _run_mpi(case, out, device, until, resume, overwrite, from_run)
     from .simulation import Simulation
 
     if device is not None and device not in ("auto", "cpu", "cuda", "cudasim"):
@@ -138,6 +143,68 @@ def run(case: Optional[str] = typer.Argument(None, help="case TOML file or shipp
         raise typer.Exit(EXIT_INTERRUPTED)
     console.print(f"done: t = {summary.time:.6g} s, {summary.steps} steps in {summary.wall_seconds:.1f} s "
                   f"({summary.particle_steps_per_s:.3g} particle-steps/s); results in {summary.out_dir}")
+
+
+def _run_mpi(case, out, device, until, resume, overwrite, from_run) -> None:
+    """``granulab run`` on every rank of an MPI job: rank 0 checks the results directory
+    and alone prints and writes; a failure on one rank ends the whole job."""
+    import os
+
+    from mpi4py import MPI
+
+    from .parallel.simulation import ParallelSimulation
+
+    comm = MPI.COMM_WORLD
+    rank = comm.Get_rank()
+    problem = target = c = None
+    if resume is not None or from_run is not None:
+        problem = "--resume and --from are not supported under MPI yet (run them on one process)"
+    elif device not in (None, "auto", "cpu"):
+        problem = f"--device {device!r} is not supported under MPI yet; use cpu"
+    else:
+        try:
+            from .config import load_case
+
+            c = load_case(_resolve_case(case))
+        except CaseError as err:
+            problem = str(err)
+    if problem is None and rank == 0:
+        target = out or Path("results") / c.case.name
+        if target.exists() and any(target.iterdir()):
+            if not overwrite:
+                problem = (f"results directory {target} exists and is not empty; use --overwrite "
+                           "or another --out DIR")
+            else:
+                shutil.rmtree(target)
+    problem, target = comm.bcast((problem, target), root=0)
+    if problem is not None:
+        if rank == 0:
+            _fail(problem, EXIT_BAD_INPUT)
+        raise typer.Exit(EXIT_BAD_INPUT)
+    try:
+        sim = ParallelSimulation(c, out_dir=target, device="cpu", comm=comm,
+                                 axis=os.environ.get("GRANULAB_MPI_AXIS", "z"),
+                                 check=os.environ.get("GRANULAB_MPI_CHECK") == "1")
+    except CaseError as err:
+        if rank == 0:
+            _fail(str(err), EXIT_BAD_INPUT)
+        raise typer.Exit(EXIT_BAD_INPUT) from None
+    if rank == 0:
+        console.print(f"[bold]granulab[/] case [cyan]{sim.case.case.name}[/]: {sim.state.n} particles "
+                      f"on {comm.Get_size()} MPI ranks, dt = {sim.dt:.3g} s -> {sim.out_dir}")
+    try:
+        summary = sim.run(until=until)
+    except Exception as err:  # noqa: BLE001 - one rank failing must stop all of them
+        console.print(f"[red]rank {rank}:[/] {type(err).__name__}: {err}")
+        comm.Abort(EXIT_DIVERGED if isinstance(err, SimulationDiverged) else 1)
+        raise
+    if summary.interrupted:
+        if rank == 0:
+            console.print(f"[yellow]interrupted[/] at t = {summary.time:.6g} s; checkpoint written")
+        raise typer.Exit(EXIT_INTERRUPTED)
+    if rank == 0:
+        console.print(f"done: t = {summary.time:.6g} s, {summary.steps} steps on {comm.Get_size()} "
+                      f"ranks in {summary.wall_seconds:.1f} s; results in {summary.out_dir}")
 
 
 def _start_from(case, spec: str, contacts: bool) -> None:

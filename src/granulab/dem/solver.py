@@ -170,6 +170,16 @@ class DEMSolver:
             force=state.force, torque=state.torque, nbr_start=nl.start, in_start=nl.in_start,
             in_k=nl.in_k, touch=nl.touch, share=nl.share, coll=state.coll)
 
+    def needs_rebuild(self, state: ParticleState) -> bool:
+        """After the drift: does the contact list need a rebuild (a particle moved more
+        than skin/2)?  The decomposition layer (:mod:`granulab.parallel`) overrides this
+        to decide for all ranks together."""
+        return state.contacts.needs_rebuild(state.x, disp2_ready=True)
+
+    def exchange_halo(self, state: ParticleState) -> None:
+        """After the drift, before the forces: nothing on one process; the decomposition
+        layer (:mod:`granulab.parallel`) refreshes its ghost particles here."""
+
     def initialize(self, state: ParticleState, dt: float) -> None:
         """Forces at the initial positions (needed by the first half kick)."""
         if not state.contacts.valid:
@@ -191,7 +201,8 @@ class DEMSolver:
         mesh_moved = self.model.meshes is not None and self.model.meshes.advance(dt, self.model.walls.kin)
         if walls_moved or mesh_moved:
             self._upload_walls(meshes=mesh_moved)
-        if nl.needs_rebuild(state.x, disp2_ready=True):
+        self.exchange_halo(state)
+        if self.needs_rebuild(state):
             self.rebuild_neighbors(state)
         self.compute_forces(state, dt)
         kick_body(be, state.n, v=state.v, w=state.w, force=state.force, torque=state.torque,

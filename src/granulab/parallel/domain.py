@@ -1,0 +1,320 @@
+"""The DEM over MPI ranks: :class:`DecomposedDEMSolver`, a layer around
+:class:`~granulab.dem.solver.DEMSolver` (the kernels and the step are the solver's own).
+
+Each rank holds one :class:`~granulab.dem.state.ParticleState` with its *owned* particles
+first (rows ``0 .. n_own-1``) and then its *ghosts*: copies of the particles other ranks
+own within the ghost cutoff of this rank's slab (:mod:`.decomposition`), in one block per
+source rank, in rank order, marked ``fixed`` so the integrator leaves them alone (forces
+on ghosts are computed but never integrated).  Per step (:meth:`exchange_halo`, after the
+drift, before the forces) the owners send the ghosts' x, v, omega.  At a rebuild, decided
+by all ranks together (:meth:`needs_rebuild`), :meth:`rebuild_neighbors`
+
+1. takes each contact pair's history (tangential / rolling springs, contact flag) from
+   the rank owning its lower-id particle, oriented from lower to higher id (the half
+   list keeps a pair's springs in its owner's slot, antisymmetric under swapping i, j:
+   :mod:`granulab.dem.neighbors`);
+2. rebalances the slab cuts at count quantiles when the imbalance exceeds the threshold;
+3. migrates every owned particle (all its per-particle arrays, wall springs included) to
+   the rank whose slab holds it, and sends each pair record to the new owners of both
+   particles;
+4. sends the new ghosts, installs owned + ghost rows with the carried pair records as the
+   "old" contact list and lets the solver rebuild the list, which carries the history of
+   every pair that is still a candidate.
+
+Particle count, mass and liquid are conserved exactly by construction (rows are moved,
+never recomputed); the count is checked at every rebuild, and with ``check=True`` the
+exact totals (``math.fsum``, order independent) too.
+"""
+from __future__ import annotations
+
+import logging
+import math
+import time as _time
+
+import numpy as np
+
+from ..dem.solver import DEMSolver
+from ..dem.state import ParticleState
+from .decomposition import ghost_mask, imbalance, owner_rank, quantile_cuts
+
+log = logging.getLogger(__name__)
+
+Rows = dict  # name -> host array with the particle index first
+
+
+def take(rows: Rows, idx) -> Rows:
+    """The rows ``idx`` (index array or bool mask) of every array."""
+    return {k: v[idx] for k, v in rows.items()}
+
+
+def concat(parts: list[Rows]) -> Rows:
+    """Rows of several blocks, in order."""
+    keys = parts[0].keys()
+    return {k: np.concatenate([p[k] for p in parts]) for k in keys}
+
+
+def pair_records(start, j, hist, touch, pid, responsible, coord):
+    """The contact pairs with history (touch flag set or a spring non-zero) whose lower-id
+    particle is ``responsible`` (bool per local index), keyed by particle ids:
+    dict pa < pb (int64), hist (M, H) oriented from pa to pb, touch (M,) int8, and ca, cb
+    the two particles' coordinates along the cut axis ``coord`` (n,) [m] (which rank
+    owns them after the cuts)."""
+    n = pid.shape[0]
+    owner = np.repeat(np.arange(n, dtype=np.int64), np.diff(start))
+    j = j.astype(np.int64)
+    keep = (touch != 0) | np.any(hist != 0.0, axis=1)
+    a, b = owner[keep], j[keep]
+    swap = pid[a] > pid[b]
+    lower = np.where(swap, b, a)
+    sel = responsible[lower]
+    sign = np.where(swap, -1.0, 1.0)[:, None]
+    lo, hi = np.where(swap, b, a)[sel], np.where(swap, a, b)[sel]
+    return {"pa": pid[lo], "pb": pid[hi], "hist": (hist[keep] * sign)[sel],
+            "touch": touch[keep][sel], "ca": coord[lo], "cb": coord[hi]}
+
+
+def empty_records(width: int) -> dict:
+    return {"pa": np.zeros(0, np.int64), "pb": np.zeros(0, np.int64),
+            "hist": np.zeros((0, width)), "touch": np.zeros(0, np.int8),
+            "ca": np.zeros(0), "cb": np.zeros(0)}
+
+
+def records_to_csr(rec: dict, pid: np.ndarray):
+    """Half CSR list (start (n+1,), j (M,) int32 > owner, hist (M, H), touch (M,)) in the
+    local indices of ``pid`` (n,) of the records whose two particles are both present;
+    the springs flip sign where the lower local index holds the higher id."""
+    n = pid.shape[0]
+    sorter = np.argsort(pid, kind="stable")
+    sp = pid[sorter]
+
+    def local(p):
+        k = np.minimum(np.searchsorted(sp, p), max(n - 1, 0))
+        ok = (sp[k] == p) if n else np.zeros(p.shape, bool)
+        return sorter[k] if n else k, ok
+
+    la, oka = local(rec["pa"])
+    lb, okb = local(rec["pb"])
+    ok = oka & okb
+    la, lb = la[ok], lb[ok]
+    o, q = np.minimum(la, lb), np.maximum(la, lb)
+    sign = np.where(la < lb, 1.0, -1.0)[:, None]
+    order = np.lexsort((q, o))
+    start = np.zeros(n + 1, dtype=np.int64)
+    start[1:] = np.cumsum(np.bincount(o, minlength=n))
+    return (start, q[order].astype(np.int32), (rec["hist"][ok] * sign)[order],
+            rec["touch"][ok][order].astype(np.int8))
+
+
+class DecomposedDEMSolver(DEMSolver):
+    """:class:`DEMSolver` on a slab of the particles (module docstring).
+
+    comm: an mpi4py communicator; axis: 0, 1, 2, the cut axis; rebalance: imbalance
+    (max/mean - 1) above which the cuts move to the current count quantiles; check:
+    assert the exact totals of mass and liquid at every rebuild (an allgather of the
+    owned arrays: debugging and tests).
+    """
+
+    def __init__(self, model, backend, comm, axis: int = 2, rebalance: float = 0.1,
+                 check: bool = False):
+        super().__init__(model, backend)
+        self.comm = comm
+        self.rank = comm.Get_rank()
+        self.size = comm.Get_size()
+        self.axis = int(axis)
+        self.rebalance = float(rebalance)
+        self.check = bool(check)
+        self.cuts: np.ndarray | None = None
+        self.n_own = 0
+        self.cutoff = 0.0
+        self._send: dict[int, np.ndarray] = {}   # peer -> local owned indices it needs
+        self._recv: dict[int, slice] = {}        # peer -> its ghost rows here
+        self._pending = None                     # pair records of the initial state
+        self._totals: tuple[int, float, float] | None = None
+        #: wall seconds in the ghost exchange and in rebuilds (migration + list build)
+        self.timers = {"halo": 0.0, "migration": 0.0}
+        #: cut placements (the first included) and owned particles sent to another rank
+        self.rebalances = 0
+        self.migrated = 0
+
+    # ------------------------------------------------------------------ setup
+    def localize(self, full: ParticleState) -> ParticleState:
+        """This rank's local state from the replicated ``full`` one: an even block of
+        the particles as owned (the first rebuild moves them to their slabs) and the
+        contact history of the pairs whose lower-id particle is in the block."""
+        host = full.to_host()
+        names = full.particle_array_names()
+        n = full.n
+        lo, hi = (n * self.rank) // self.size, (n * (self.rank + 1)) // self.size
+        block = np.zeros(n, dtype=bool)
+        block[lo:hi] = True
+        rows = take({k: host[k] for k in names}, block)
+        self._pending = pair_records(host["nl_start"], host["nl_j"], host["nl_hist"],
+                                     host["nl_touch"], host["pid"], block, host["x"][:, self.axis])
+        local = ParticleState(self.be, 0, full.n_walls, full.H, full.contacts.skin,
+                              resort_every=0, mesh=full.slot_tri.shape[1] > 0,
+                              reach=full.contacts.reach)
+        local._extra = dict(full._extra)
+        self._load(local, rows, empty_records(full.H), full.time, full.step_count)
+        self.n_own = hi - lo
+        mass, liquid = host["mass"], host["liquid"]
+        self._totals = (n, math.fsum(mass), math.fsum(liquid))
+        return local
+
+    def _load(self, state: ParticleState, rows: Rows, rec: dict, time: float, step: int) -> None:
+        start, j, hist, touch = records_to_csr(rec, rows["pid"])
+        d = dict(rows)
+        d.update(nl_start=start, nl_j=j, nl_hist=hist, nl_touch=touch, nl_x_ref=rows["x"].copy())
+        state.load_host(d, time, step, contacts_valid=False)
+
+    def owned_mask(self, state: ParticleState):
+        """(n,) bool on the backend: True for the owned rows."""
+        m = self.be.xp.zeros(state.n, dtype=bool)
+        m[:self.n_own] = True
+        return m
+
+    # ------------------------------------------------------------------ per step
+    def exchange_halo(self, state: ParticleState) -> None:
+        """Owners send x, v, omega of the particles that are ghosts elsewhere."""
+        if not self._send and not self._recv:
+            return
+        from mpi4py import MPI
+
+        t0 = _time.perf_counter()
+        be, xp = self.be, self.be.xp
+        x, v, w = be.to_host(state.x), be.to_host(state.v), be.to_host(state.w)
+        reqs, bufs = [], {}
+        for r, sl in self._recv.items():
+            bufs[r] = np.empty((sl.stop - sl.start, 9))
+            reqs.append(self.comm.Irecv(bufs[r], source=r, tag=11))
+        sends = []
+        for r, idx in self._send.items():
+            b = np.ascontiguousarray(np.concatenate([x[idx], v[idx], w[idx]], axis=1))
+            sends.append(b)
+            reqs.append(self.comm.Isend(b, dest=r, tag=11))
+        MPI.Request.Waitall(reqs)
+        for r, sl in self._recv.items():
+            b = bufs[r]
+            state.x[sl] = xp.asarray(b[:, 0:3])
+            state.v[sl] = xp.asarray(b[:, 3:6])
+            state.w[sl] = xp.asarray(b[:, 6:9])
+        self.timers["halo"] += _time.perf_counter() - t0
+
+    def needs_rebuild(self, state: ParticleState) -> bool:
+        """All ranks rebuild together when any owned particle moved more than skin/2."""
+        from mpi4py import MPI
+
+        nl = state.contacts
+        mine = not nl.valid
+        if not mine and self.n_own:
+            mine = float(nl._disp2[:self.n_own].max()) > (0.5 * nl.skin) ** 2
+        return bool(self.comm.allreduce(mine, op=MPI.LOR))
+
+    # ------------------------------------------------------------------ rebuild
+    def rebuild_neighbors(self, state: ParticleState) -> None:
+        """Migrate, rebalance, new ghosts, then the solver's own rebuild (module doc)."""
+        from mpi4py import MPI
+
+        t0 = _time.perf_counter()
+        comm, size, rank, be = self.comm, self.size, self.rank, self.be
+        names = state.particle_array_names()
+        host = {k: be.to_host(getattr(state, k)) for k in names}
+        n, n_own = state.n, self.n_own
+        nl = state.contacts
+        responsible = np.arange(n) < n_own
+        rec = pair_records(be.to_host(nl.start), be.to_host(nl.j), be.to_host(nl.hist),
+                           be.to_host(nl.touch), host["pid"], responsible, host["x"][:, self.axis])
+        if self._pending is not None:
+            rec = {k: np.concatenate([rec[k], self._pending[k]]) for k in rec}
+            self._pending = None
+        own = take(host, slice(0, n_own))
+        r_max = comm.allreduce(float(own["radius"].max()) if n_own else 0.0, op=MPI.MAX)
+        self.cutoff = 2.0 * r_max + self.reach + nl.skin
+        ax = self.axis
+        coord = own["x"][:, ax]
+        # 2. rebalance
+        first = rebalance = self.cuts is None
+        if not rebalance:
+            counts = comm.allreduce(np.bincount(owner_rank(coord, self.cuts), minlength=size))
+            rebalance = imbalance(counts) > self.rebalance
+        if rebalance:
+            self.cuts = quantile_cuts(np.concatenate(comm.allgather(coord)), size)
+            self.rebalances += 1
+        cuts = self.cuts
+        # 3. migration of the owned rows and of the pair records
+        dest = owner_rank(coord, cuts)
+        if not first:  # the first rebuild distributes the initial blocks: not migration
+            self.migrated += int(np.count_nonzero(dest != rank))
+        got = comm.alltoall([take(own, dest == r) for r in range(size)])
+        new_own = concat(got)
+        # locality: owned rows in coarse-cell order (ghost cutoff cells, z slowest)
+        cell = np.floor(new_own["x"] / max(self.cutoff, 1e-300)).astype(np.int64)
+        new_own = take(new_own, np.lexsort((cell[:, 0], cell[:, 1], cell[:, 2])))
+        # a ghost's x is its owner's, bit for bit: both sides agree on its new owner
+        da, db = owner_rank(rec["ca"], cuts), owner_rank(rec["cb"], cuts)
+        rgot = comm.alltoall([take(rec, (da == r) | (db == r)) for r in range(size)])
+        rec_new = concat(rgot)
+        # 4. ghosts from the new owners, one block per source rank
+        c_new = new_own["x"][:, ax]
+        mine = np.full(c_new.shape[0], rank, dtype=np.int64)
+        self._send = {}
+        gsend = []
+        for r in range(size):
+            idx = (np.nonzero(ghost_mask(c_new, mine, cuts, r, self.cutoff))[0] if r != rank
+                   else np.zeros(0, np.int64))
+            if idx.size:
+                self._send[r] = idx
+            gsend.append(take(new_own, idx))
+        ggot = comm.alltoall(gsend)
+        n_own_new = new_own["pid"].shape[0]
+        self._recv = {}
+        off = n_own_new
+        for r in range(size):
+            k = ggot[r]["pid"].shape[0] if r != rank else 0
+            if k:
+                self._recv[r] = slice(off, off + k)
+                off += k
+        rows = concat([new_own] + [ggot[r] for r in range(size) if r in self._recv])
+        rows["fixed"] = rows["fixed"].copy()
+        rows["fixed"][n_own_new:] = 1
+        rebuilds = nl.rebuilds
+        self._load(state, rows, rec_new, state.time, state.step_count)
+        nl.rebuilds = rebuilds
+        self.n_own = n_own_new
+        self._check_conservation(new_own)
+        super().rebuild_neighbors(state)
+        self.timers["migration"] += _time.perf_counter() - t0
+
+    def _check_conservation(self, own: Rows) -> None:
+        from mpi4py import MPI
+
+        n0, m0, l0 = self._totals
+        n = self.comm.allreduce(int(own["pid"].shape[0]), op=MPI.SUM)
+        if n != n0:
+            raise AssertionError(f"decomposition lost particles: {n} owned in all, {n0} at the start")
+        if self.check:
+            mass = np.concatenate(self.comm.allgather(own["mass"]))
+            liquid = np.concatenate(self.comm.allgather(own["liquid"]))
+            pids = np.concatenate(self.comm.allgather(own["pid"]))
+            assert np.unique(pids).size == n0, "a particle is owned twice"
+            assert math.fsum(mass) == m0, f"mass {math.fsum(mass)!r} != {m0!r}"
+            assert math.fsum(liquid) == l0, f"liquid {math.fsum(liquid)!r} != {l0!r}"
+
+    # ------------------------------------------------------------------ gather
+    def gather(self, state: ParticleState, root: int = 0):
+        """Collective: (rows of all owned particles sorted by id, pair records of every
+        pair with history) on ``root``; (None, None) elsewhere."""
+        be = self.be
+        names = state.particle_array_names()
+        own = {k: be.to_host(getattr(state, k))[:self.n_own] for k in names}
+        nl = state.contacts
+        responsible = np.arange(state.n) < self.n_own
+        pid = be.to_host(state.pid)
+        rec = pair_records(be.to_host(nl.start), be.to_host(nl.j), be.to_host(nl.hist),
+                           be.to_host(nl.touch), pid, responsible,
+                           be.to_host(state.x)[:, self.axis])
+        parts = self.comm.gather((own, rec), root=root)
+        if parts is None:
+            return None, None
+        rows = concat([p[0] for p in parts])
+        rows = take(rows, np.argsort(rows["pid"], kind="stable"))
+        return rows, concat([p[1] for p in parts])

@@ -1,0 +1,187 @@
+"""The run loop over MPI ranks: :class:`ParallelSimulation`.
+
+Every rank builds the whole case (the same seed gives the same particles on every rank)
+and keeps that full state as the *mirror*; the DEM then steps a local state of the
+rank's slab (:class:`~.domain.DecomposedDEMSolver`).  The gas is replicated
+(:mod:`.gas`).  At each output and checkpoint the owned particles of all ranks are
+gathered into rank 0's mirror (its rows are the built particles, in id order; with the contact history of every
+pair, as a half list to be rebuilt), and rank 0 alone writes the one results directory
+through the single-process code path (:class:`granulab.simulation.Simulation`): same
+files, same stats.  ``parallel.json`` there records the decomposition (cuts, rebuilds,
+migrations, time in the ghost exchange and in rebuilds, per rank).
+
+The analysis probes sample the gathered state on rank 0 (one gather per sample step).
+Not supported yet under MPI (a clear error): ``--resume``, ``--from``, a spray,
+pour/outlets, a GPU backend.
+"""
+from __future__ import annotations
+
+import contextlib
+import json
+import logging
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import CaseError
+from ..io import atomic_write_text
+from ..simulation import RunSummary, Simulation
+from .decomposition import AXES
+from .domain import DecomposedDEMSolver, records_to_csr
+from .gas import OwnedVoidFraction
+
+log = logging.getLogger(__name__)
+
+
+class ParallelUnsupported(CaseError):
+    """A case feature the decomposition does not handle yet."""
+
+
+class ParallelSimulation(Simulation):
+    """:class:`Simulation` with the particles decomposed over the ranks of ``comm``
+    (default MPI.COMM_WORLD); axis: 'x' | 'y' | 'z' (the slab cut axis); rebalance:
+    the count imbalance that moves the cuts; check: exact conservation asserts at every
+    rebuild (:meth:`DecomposedDEMSolver._check_conservation`)."""
+
+    def __init__(self, case, out_dir=None, device=None, comm=None, axis: str = "z",
+                 rebalance: float = 0.1, check: bool = False):
+        if comm is None:
+            from mpi4py import MPI
+            comm = MPI.COMM_WORLD
+        self.comm = comm
+        self.rank = comm.Get_rank()
+        self._stop_flag = False
+        if axis not in AXES:
+            raise ParallelUnsupported(f"decomposition axis {axis!r} is not allowed; use x, y or z")
+        super().__init__(case, out_dir=out_dir, device=device)
+        bad = [n for n in ("spray", "particle_flow") if self.context.get(n) is not None]
+        if bad:
+            raise ParallelUnsupported(
+                f"case {self.case.case.name!r}: {', '.join(bad)} not supported under MPI yet "
+                "(run it on one process)")
+        self.mirror = self.state
+        self._mirror_pid = self.backend.to_host(self.mirror.pid).copy()
+        # mirror row of the k-th smallest id (the built particles' ids are their rows)
+        self._mirror_rows = np.argsort(self._mirror_pid, kind="stable")
+        solver = DecomposedDEMSolver(self.model, self.backend, comm, axis=AXES[axis],
+                                     rebalance=rebalance, check=check)
+        solver.coupled = self.dem.solver.coupled
+        if self.coupler is not None:
+            self.coupler._ensure_mean_diameter()  # <d> of all particles, not of one slab
+        self.local = solver.localize(self.mirror)
+        self.dem.solver = self.solver = solver
+        self.dem.state = self.local
+        self.dem.advance = self._advance
+        if self.coupler is not None:
+            c = self.coupler
+            c.dem, c.state = solver, self.local
+            c.vf = OwnedVoidFraction(c.vf, comm, lambda: solver.n_own)
+        probes = self.subsystem("probes")
+        if probes is not None and probes.every:
+            probes.after_dem_step = self._sample_probes
+
+    def _sample_probes(self, step: int, time: float) -> None:
+        """The probes sample the gathered state on rank 0 (a gather every sample step)."""
+        probes = self.subsystem("probes")
+        if step % probes.every == 0:
+            self.sync_mirror()
+            if self.rank == 0:
+                for probe in probes._list:
+                    probe.sample(self.mirror, self.backend)
+
+    # ------------------------------------------------------------------ stepping
+    def _advance(self) -> None:
+        loc = self.local
+        self.solver.step(loc, self.dt)
+        loc.time = loc.step_count * self.dt
+        self.mirror.step_count = loc.step_count
+
+    #: steps between the ranks' agreement on a requested stop (a signal seen by any rank
+    #: stops all of them at the same step, at most this many steps later)
+    STOP_CHECK_EVERY = 50
+
+    @property
+    def _stop_requested(self) -> bool:
+        from mpi4py import MPI
+
+        if self.local.step_count % self.STOP_CHECK_EVERY:
+            return False  # every rank reads this at every step: the same answer on all
+        return bool(self.comm.allreduce(self._stop_flag, op=MPI.LOR))
+
+    @_stop_requested.setter
+    def _stop_requested(self, value: bool) -> None:
+        self._stop_flag = bool(value)
+
+    # ------------------------------------------------------------------ gather, output
+    def sync_mirror(self) -> None:
+        """Collective: rank 0's mirror gets every owned particle's arrays (in id order)
+        and the contact history of every pair (a half list marked for rebuild)."""
+        rows, rec = self.solver.gather(self.local)
+        if rows is None:
+            return
+        m, xp = self.mirror, self.backend.xp
+        at = self._mirror_rows
+        if not np.array_equal(rows["pid"], self._mirror_pid[at]):
+            raise AssertionError("gathered particle ids differ from the case's")
+        for k, v in rows.items():
+            a = self.backend.to_host(getattr(m, k)).copy()
+            a[at] = v
+            setattr(m, k, xp.asarray(a))
+        start, j, hist, touch = records_to_csr(rec, self._mirror_pid)
+        m.contacts.load(start, j, hist, touch, self.backend.to_host(m.x).copy(), valid=False)
+        m.contacts.rebuilds = self.local.contacts.rebuilds
+        m.time = self.local.time
+
+    @contextlib.contextmanager
+    def _on_mirror(self):
+        """The subsystems see the gathered state while rank 0 writes."""
+        self.dem.state = self.mirror
+        try:
+            yield
+        finally:
+            self.dem.state = self.local
+
+    def _open_outputs(self) -> None:
+        if self.rank == 0:
+            super()._open_outputs()
+
+    def _write_output(self) -> None:
+        self.sync_mirror()
+        if self.rank == 0:
+            with self._on_mirror():
+                super()._write_output()
+
+    def checkpoint(self) -> Path | None:
+        self.sync_mirror()
+        if self.rank != 0:
+            return None
+        with self._on_mirror():
+            return super().checkpoint()
+
+    def write_report(self) -> Path | None:
+        return super().write_report() if self.rank == 0 else None
+
+    # ------------------------------------------------------------------ run
+    def decomposition_info(self) -> dict | None:
+        """Collective: per-rank owned and ghost counts, rebuilds, migrations and times on
+        rank 0 (None elsewhere)."""
+        s = self.solver
+        mine = {"rank": self.rank, "owned": s.n_own, "ghosts": self.local.n - s.n_own,
+                "migrated": s.migrated, "halo_s": s.timers["halo"],
+                "rebuild_s": s.timers["migration"]}
+        ranks = self.comm.gather(mine, root=0)
+        if ranks is None:
+            return None
+        return {"ranks": self.comm.Get_size(), "axis": "xyz"[s.axis],
+                "cuts": [float(c) for c in s.cuts[1:-1]] if s.cuts is not None else [],
+                "ghost_cutoff": s.cutoff, "rebalance_threshold": s.rebalance,
+                "rebalances": s.rebalances, "rebuilds": self.local.contacts.rebuilds,
+                "gas": "replicated" if self.coupler is not None else "none",
+                "per_rank": ranks}
+
+    def run(self, until=None, progress=None) -> RunSummary:
+        summary = super().run(until=until, progress=progress if self.rank == 0 else None)
+        info = self.decomposition_info()
+        if info is not None:
+            atomic_write_text(self.out_dir / "parallel.json", json.dumps(info, indent=1))
+        return summary

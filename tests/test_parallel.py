@@ -1,0 +1,328 @@
+"""MPI domain decomposition (granulab.parallel, docs/parallel.md).
+
+The pure pieces (quantile cuts, ghost selection, pair-history records) are tested in
+process; the decomposed run is launched as ``mpiexec -n 2 granulab run CASE`` in a
+subprocess with the venv's launcher (the ``mpich`` wheel of the test extra, else the
+system's) and compared with the same case on one process.
+"""
+from __future__ import annotations
+
+import math
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from granulab.parallel import world_size
+from granulab.parallel.decomposition import ghost_mask, imbalance, owner_rank, quantile_cuts
+from granulab.parallel.domain import pair_records, records_to_csr
+
+SRC = Path(__file__).resolve().parents[1] / "src"
+
+
+# ---------------------------------------------------------------------- pure pieces
+def test_quantile_cuts_balance_a_bottom_heavy_bed():
+    """Exponential heights (a bed with its freeboard): each of 4 slabs gets N/4 particles
+    exactly (N divisible by 4, distinct heights), so the imbalance is 0; equal-width
+    slabs would put most particles in the lowest one."""
+    z = np.random.default_rng(1).exponential(0.01, 4000)
+    cuts = quantile_cuts(z, 4)
+    counts = np.bincount(owner_rank(z, cuts), minlength=4)
+    assert counts.tolist() == [1000, 1000, 1000, 1000]
+    assert imbalance(counts) == 0.0
+    even = np.linspace(z.min(), z.max(), 5)
+    even_counts = np.bincount(np.clip(np.searchsorted(even, z, side="right") - 1, 0, 3), minlength=4)
+    assert imbalance(even_counts) > 1.5          # what the quantile cuts avoid
+    assert cuts[0] == -np.inf and cuts[-1] == np.inf
+    assert imbalance([3, 1]) == 0.5
+
+
+def test_ghosts_cover_every_pair_across_a_cut():
+    """Every pair closer than the cutoff whose particles are owned by different ranks
+    has each particle as a ghost on the other's rank (the Verlet-list argument of
+    parallel/decomposition.py)."""
+    rng = np.random.default_rng(2)
+    x = rng.uniform(0.0, 0.01, 3000)
+    cuts = quantile_cuts(x, 3)
+    own = owner_rank(x, cuts)
+    cutoff = 4e-4
+    ghosts = [ghost_mask(x, own, cuts, r, cutoff) for r in range(3)]
+    i, j = np.nonzero(np.abs(x[:, None] - x[None, :]) < cutoff)
+    split = own[i] != own[j]
+    assert split.sum() > 100
+    for a, b in zip(i[split], j[split]):
+        assert ghosts[own[b]][a] and ghosts[own[a]][b]
+    for r in range(3):
+        assert not np.any(ghosts[r] & (own == r))
+
+
+def test_pair_history_survives_renumbering_with_sign():
+    """A contact's springs go to records keyed by particle id (oriented low -> high id)
+    and back into a half list of a different local order: a pair whose owner (lower
+    local index) now holds the higher id gets the springs negated (the half list keeps
+    them antisymmetric, dem/neighbors.py), the others unchanged; pairs whose lower-id
+    particle is not ``responsible`` are left to the other rank."""
+    pid = np.array([10, 11, 12, 13])
+    start = np.array([0, 2, 3, 3, 3])          # pairs (0,1), (0,2), (1,3)
+    j = np.array([1, 2, 3], dtype=np.int32)
+    hist = np.array([[1.0, 2.0], [3.0, 4.0], [5.0, 6.0]])
+    touch = np.array([1, 2, 1], dtype=np.int8)
+    rec = pair_records(start, j, hist, touch, pid, np.ones(4, bool), np.zeros(4))
+    assert rec["pa"].tolist() == [10, 10, 11] and rec["pb"].tolist() == [11, 12, 13]
+    # another rank's order: ids 13, 12, 11, 10 (reversed) plus an unrelated particle 99
+    new_pid = np.array([13, 12, 99, 11, 10])
+    s2, j2, h2, t2 = records_to_csr(rec, new_pid)
+    got = {}
+    for o in range(5):
+        for k in range(s2[o], s2[o + 1]):
+            got[(int(new_pid[o]), int(new_pid[j2[k]]))] = (h2[k].tolist(), int(t2[k]))
+            assert j2[k] > o
+    assert got == {(12, 10): ([-3.0, -4.0], 2), (11, 10): ([-1.0, -2.0], 1),
+                   (13, 11): ([-5.0, -6.0], 1)}
+    # only particle 10 is owned here: the records of pairs whose lower id is 10
+    part = pair_records(start, j, hist, touch, pid, np.array([True, False, False, False]),
+                        np.zeros(4))
+    assert part["pb"].tolist() == [11, 12]
+
+
+def test_world_size_reads_the_launcher_environment(monkeypatch):
+    """Outside mpirun: 1 (single-process runs stay on the unchanged path, mpi4py is not
+    imported); under Open MPI or MPICH: their rank count."""
+    for name in ("OMPI_COMM_WORLD_SIZE", "PMIX_SIZE", "PMI_SIZE", "MPI_LOCALNRANKS"):
+        monkeypatch.delenv(name, raising=False)
+    assert world_size() == 1
+    monkeypatch.setenv("PMI_SIZE", "3")
+    assert world_size() == 3
+    monkeypatch.setenv("OMPI_COMM_WORLD_SIZE", "2")
+    assert world_size() == 2
+
+
+# ---------------------------------------------------------------------- MPI runs
+def _launcher() -> list[str]:
+    """The MPI launcher next to this Python (the mpich wheel's mpiexec), else the
+    system's; Open MPI's needs --oversubscribe (2 ranks on a 1-core runner) and, in
+    containers, --allow-run-as-root."""
+    here = Path(sys.executable).parent
+    for exe in (here / "mpiexec", here / "mpirun"):
+        if exe.exists():
+            path = str(exe)
+            break
+    else:
+        path = shutil.which("mpiexec") or shutil.which("mpirun")
+    assert path, "no MPI launcher: install the test extra (pip install -e .[test])"
+    version = subprocess.run([path, "--version"], capture_output=True, text=True).stdout
+    if "Open MPI" in version or "OpenRTE" in version:
+        return [path, "--oversubscribe", "--allow-run-as-root"]
+    return [path]
+
+
+def _env(**extra) -> dict:
+    env = dict(os.environ)
+    env["PYTHONPATH"] = str(SRC) + os.pathsep + env.get("PYTHONPATH", "")
+    env["NUMBA_NUM_THREADS"] = "1"
+    env.update(extra)
+    return env
+
+
+GRANULAB = [sys.executable, "-c", "from granulab.cli import main; main()"]
+
+CASE = """
+[case]
+name = "mpi_bubbling"
+description = "test: a small pseudo-2D bubbling bed (jet + background air) for the MPI decomposition"
+
+[run]
+end_time = 0.005
+dt = 1.25e-5
+device = "cpu"
+seed = 7
+max_impact_velocity = 1.0
+output_interval = 0.0025
+checkpoint_interval = 0.005
+
+[domain]
+lo = [0.0, 0.0, 0.0]
+hi = [0.02, 0.004, 0.05]
+
+[[materials]]
+name = "glass"
+density = 2500.0
+youngs_modulus = 1.0e6
+poisson_ratio = 0.3
+
+[[materials]]
+name = "perspex"
+density = 1200.0
+youngs_modulus = 1.0e6
+poisson_ratio = 0.3
+
+[[interactions]]
+materials = ["glass", "glass"]
+restitution = 0.9
+friction = 0.1
+
+[[interactions]]
+materials = ["glass", "perspex"]
+restitution = 0.9
+friction = 0.1
+
+[[walls]]
+name = "column"
+type = "box"
+lo = [0.0, 0.0, 0.0]
+hi = [0.02, 0.004, 0.05]
+material = "perspex"
+
+[[particles]]
+name = "bed"
+material = "glass"
+file = "bed.csv"
+
+[gas]
+cells = [8, 1, 20]
+density = 1.204
+viscosity = 1.81e-5
+
+[[gas.boundaries]]
+type = "inlet"
+name = "jet"
+face = "z-"
+velocity = 4.0
+region = { type = "box", lo = [0.0075, 0.0, 0.0], hi = [0.0125, 0.004, 0.0] }
+
+[[gas.boundaries]]
+type = "inlet"
+name = "left"
+face = "z-"
+velocity = 0.6
+region = { type = "box", lo = [0.0, 0.0, 0.0], hi = [0.0075, 0.004, 0.0] }
+
+[[gas.boundaries]]
+type = "inlet"
+name = "right"
+face = "z-"
+velocity = 0.6
+region = { type = "box", lo = [0.0125, 0.0, 0.0], hi = [0.02, 0.004, 0.0] }
+
+[[gas.boundaries]]
+type = "outlet"
+name = "top"
+face = "z+"
+
+[coupling]
+drag = "gidaspow"
+void_fraction = "divided"
+substeps = 40
+
+[output]
+vtk = false
+report = false
+"""
+
+
+def _write_case(d: Path) -> Path:
+    """714 beads of 1 mm on a jittered 17 x 3 x 14 lattice (pitch 1.1 mm) with random
+    velocities (0.15 m/s per component: they cross the cuts, so particles migrate) and
+    random liquid loads (1-2 ng: a non-trivial liquid total to conserve)."""
+    rng = np.random.default_rng(3)
+    i, j, k = np.meshgrid(np.arange(17), np.arange(3), np.arange(14), indexing="ij")
+    n = i.size
+    pos = np.stack([i.ravel(), j.ravel(), k.ravel()], axis=1) * 1.1e-3 + 0.6e-3
+    pos += rng.uniform(-5e-5, 5e-5, (n, 3))
+    vel = rng.normal(0.0, 0.15, (n, 3))
+    liquid = 1e-9 * (1.0 + rng.random(n))
+    lines = ["x,y,z,diameter,vx,vy,vz,liquid"]
+    for p, v, q in zip(pos, vel, liquid):
+        lines.append(",".join(repr(float(a)) for a in (*p, 1e-3, *v, q)))
+    (d / "bed.csv").write_text("\n".join(lines) + "\n")
+    (d / "case.toml").write_text(CASE)
+    return d / "case.toml"
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    """The bubbling bed on one process and, decomposed along z, on 2 MPI ranks with the
+    exact conservation asserts at every rebuild (GRANULAB_MPI_CHECK=1)."""
+    d = tmp_path_factory.mktemp("mpi")
+    case = _write_case(d)
+    serial = subprocess.run([*GRANULAB, "run", str(case), "--out", str(d / "serial")], cwd=d,
+                            env=_env(), capture_output=True, text=True, timeout=300)
+    assert serial.returncode == 0, serial.stdout + serial.stderr
+    par = subprocess.run([*_launcher(), "-n", "2", *GRANULAB, "run", str(case), "--out",
+                          str(d / "par")], cwd=d, env=_env(GRANULAB_MPI_CHECK="1"),
+                         capture_output=True, text=True, timeout=300)
+    assert par.returncode == 0, par.stdout + par.stderr
+    return d
+
+
+def _final(d: Path):
+    from granulab.io import load_latest_checkpoint
+
+    ck = load_latest_checkpoint(d)
+    order = np.argsort(ck.arrays["pid"])
+    return ck, {k: np.asarray(v)[order] for k, v in ck.arrays.items()
+                if np.ndim(v) and np.shape(v)[0] == len(order) and not k.startswith(("nl_", "gas_"))}
+
+
+def test_decomposed_run_conserves_count_mass_liquid_exactly(runs):
+    """2 ranks: particles migrate between them (and the cuts are placed at the count
+    median), yet the gathered final state holds every particle once, with the total mass
+    and liquid of the start to the bit (math.fsum: the exact sum, order-free); the run
+    itself asserted the same at every rebuild (GRANULAB_MPI_CHECK=1)."""
+    import json
+
+    info = json.loads((runs / "par" / "parallel.json").read_text())
+    assert info["ranks"] == 2 and info["gas"] == "replicated"
+    assert sum(r["owned"] for r in info["per_rank"]) == 714
+    assert sum(r["migrated"] for r in info["per_rank"]) > 0
+    assert all(r["ghosts"] > 0 for r in info["per_rank"])
+    ck, fin = _final(runs / "par")
+    assert ck.time == pytest.approx(0.005, abs=1e-12)
+    assert fin["pid"].tolist() == list(range(714))
+    rho = 2500.0
+    m0 = rho * 4.0 / 3.0 * math.pi * 0.5e-3 ** 3
+    assert math.fsum(fin["mass"]) == math.fsum([m0] * 714)
+    csv = np.loadtxt(runs / "bed.csv", delimiter=",", skiprows=1)
+    assert math.fsum(fin["liquid"]) == math.fsum(csv[:, 7])
+    assert np.array_equal(fin["liquid"], csv[:, 7])       # each particle kept its own load
+
+
+def test_decomposed_run_matches_the_single_process_bed(runs):
+    """Same bed statistics as the undecomposed run.  Not bit-identical: an owned
+    particle's contact forces are added in another order (its local neighbours differ)
+    and a pair straddling the cut is computed on both ranks, each from its own side, so
+    the runs differ from the first contact at round-off (1e-16 relative) and collisions
+    amplify that; after 400 steps the positions agree to 1e-9 m (measured ~1e-12 m) and
+    the bed statistics to 1e-6 relative.  The gas sees the same particles: the pressure
+    drop agrees to 1e-6 relative too."""
+    import csv
+
+    def rows(d):
+        with open(d / "stats.csv") as f:
+            return list(csv.DictReader(f))
+
+    s, p = rows(runs / "serial"), rows(runs / "par")
+    assert len(s) == len(p) == 3
+    for a, b in zip(s, p):
+        assert float(a["time"]) == float(b["time"])
+        assert float(a["particles"]) == float(b["particles"]) == 714
+        for key in ("bed_height", "mean_z", "kinetic_energy", "mean_speed", "gas_pressure_drop"):
+            assert float(b[key]) == pytest.approx(float(a[key]), rel=1e-6, abs=1e-12), key
+        assert abs(float(a["contacts"]) - float(b["contacts"])) <= 1
+    _, fs = _final(runs / "serial")
+    _, fp = _final(runs / "par")
+    assert np.array_equal(fs["pid"], fp["pid"])
+    assert np.max(np.abs(fs["x"] - fp["x"])) < 1e-9
+    assert np.max(np.abs(fs["v"] - fp["v"])) < 1e-6
+
+
+def test_mpi_run_rejects_resume_with_exit_code_2(tmp_path):
+    """--resume is not supported under MPI yet: a clear message, exit code 2."""
+    r = subprocess.run([*_launcher(), "-n", "2", *GRANULAB, "run", "--resume", str(tmp_path)],
+                       cwd=tmp_path, env=_env(), capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2, r.stdout + r.stderr
+    assert "not supported under MPI" in r.stdout + r.stderr
