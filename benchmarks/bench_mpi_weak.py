@@ -1,12 +1,14 @@
 """Weak scaling of the MPI decomposition (granulab.parallel): the dense settling bed of
 ``granulab bench dem`` (Hertz + Mindlin + constant-torque rolling, FCC at 1.001 d) with
 ``--per-rank`` particles per rank, the bed growing in height with the ranks (fixed
-footprint: 30 columns), cut in z slabs at the count quantiles; one numba thread per rank.
+footprint: ``COLUMNS``), cut in z slabs at the count quantiles; one numba thread per rank.
 
     python benchmarks/bench_mpi_weak.py [--per-rank 5000] [--steps 500] [--ranks 1 2 4]
 
 prints one JSON object: per rank count the wall seconds of the timed steps (slowest
-rank), particle-steps/s, weak-scaling efficiency t(1) / t(n), and the share of the step
+rank), particle-steps/s, weak-scaling efficiency t(1) / t(n) (and the same from the
+busiest rank's CPU seconds, which on a loaded machine leaves out the time a rank waits
+for the core), and the share of the step
 spent in the ghost exchange (halo) and in rebuilds (migration, ghost selection and the
 neighbour-list build: the list build is also in a single-process rebuild), mean over
 ranks; plus the plain single-process DEMSolver at 1 thread on the 1-rank bed (the
@@ -25,6 +27,9 @@ import time
 from pathlib import Path
 
 SRC = Path(__file__).resolve().parents[1] / "src"
+#: bed footprint (lattice columns): 12 x 14 beads of 2 mm, so 5000 beads per rank are a
+#: slab of ~30 layers and the ghost layers (cutoff 2.2 d) are ~1/10 of it
+COLUMNS = 12
 
 
 def launcher() -> list[str]:
@@ -45,7 +50,7 @@ def worker(per_rank: int, steps: int, warmup: int) -> None:
 
     comm = MPI.COMM_WORLD
     size, rank = comm.Get_size(), comm.Get_rank()
-    spec = BedSpec(columns=30)
+    spec = BedSpec(columns=COLUMNS)
     n = per_rank * size
     model, full, _plain, _ = make_bed(n, spec, "cpu", threads=1)
     solver = DecomposedDEMSolver(model, _plain.be, comm, axis=2)
@@ -56,12 +61,13 @@ def worker(per_rank: int, steps: int, warmup: int) -> None:
         solver.timers[k] = 0.0
     r0 = local.contacts.rebuilds
     comm.Barrier()
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     for _ in range(steps):
         solver.step(local, spec.dt)
-    el = time.perf_counter() - t0
-    mine = {"seconds": el, "halo": solver.timers["halo"], "rebuild": solver.timers["migration"],
-            "owned": solver.n_own, "ghosts": local.n - solver.n_own}
+    el, cpu = time.perf_counter() - t0, time.process_time() - c0
+    mine = {"seconds": el, "cpu": cpu, "halo": solver.timers["halo"],
+            "rebuild": solver.timers["migration"], "owned": solver.n_own,
+            "ghosts": local.n - solver.n_own}
     allr = comm.gather(mine, root=0)
     if rank:
         return
@@ -70,6 +76,8 @@ def worker(per_rank: int, steps: int, warmup: int) -> None:
            "particle_steps_per_s": n * steps / t,
            "halo_share": sum(a["halo"] / a["seconds"] for a in allr) / size,
            "rebuild_share": sum(a["rebuild"] / a["seconds"] for a in allr) / size,
+           # CPU seconds of the busiest rank (waiting ranks yield: mostly the work itself)
+           "cpu_seconds": max(a["cpu"] for a in allr),
            "rebuilds": local.contacts.rebuilds - r0,
            "owned": [a["owned"] for a in allr], "ghosts": [a["ghosts"] for a in allr]}
     if size == 1:  # the undecomposed solver on the same bed, same thread count
@@ -94,7 +102,9 @@ def main() -> None:
     if a.worker:
         worker(a.per_rank, a.steps, a.warmup)
         return
-    env = dict(os.environ, NUMBA_NUM_THREADS="1",
+    # Open MPI ranks busy-poll while they wait unless told to yield: on a shared machine
+    # (other processes on the cores) yielding is much faster (measured 17.3 s -> 11.3 s)
+    env = dict(os.environ, NUMBA_NUM_THREADS="1", OMPI_MCA_mpi_yield_when_idle="1",
                PYTHONPATH=str(SRC) + os.pathsep + os.environ.get("PYTHONPATH", ""))
     cores = os.cpu_count() or 1
     out = {"benchmark": "mpi_weak_scaling_dem_bed", "per_rank": a.per_rank, "steps": a.steps,
@@ -114,6 +124,7 @@ def main() -> None:
     for r in out["runs"]:
         if base and "seconds" in r:
             r["weak_efficiency"] = base["seconds"] / r["seconds"]
+            r["weak_efficiency_cpu"] = base["cpu_seconds"] / r["cpu_seconds"]
     out["load_average_after"] = os.getloadavg()[0]
     print(json.dumps(out, indent=1))
 

@@ -123,7 +123,8 @@ def _launcher() -> list[str]:
 def _env(**extra) -> dict:
     env = dict(os.environ)
     env["PYTHONPATH"] = str(SRC) + os.pathsep + env.get("PYTHONPATH", "")
-    env["NUMBA_NUM_THREADS"] = "1"
+    env["NUMBA_NUM_THREADS"] = "1"           # one thread per rank (and the serial run alike)
+    env["OMPI_MCA_mpi_yield_when_idle"] = "1"  # Open MPI: waiting ranks yield the core
     env.update(extra)
     return env
 
@@ -221,6 +222,11 @@ substeps = 40
 [output]
 vtk = false
 report = false
+
+[parallel]
+axis = "z"
+rebalance = 0.01   # 1 % imbalance: the cuts move during the run (rebalancing tested)
+check = true       # exact count / mass / liquid asserts at every rebuild
 """
 
 
@@ -246,14 +252,14 @@ def _write_case(d: Path) -> Path:
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory):
     """The bubbling bed on one process and, decomposed along z, on 2 MPI ranks with the
-    exact conservation asserts at every rebuild (GRANULAB_MPI_CHECK=1)."""
+    exact conservation asserts at every rebuild ([parallel] check = true)."""
     d = tmp_path_factory.mktemp("mpi")
     case = _write_case(d)
     serial = subprocess.run([*GRANULAB, "run", str(case), "--out", str(d / "serial")], cwd=d,
                             env=_env(), capture_output=True, text=True, timeout=300)
     assert serial.returncode == 0, serial.stdout + serial.stderr
     par = subprocess.run([*_launcher(), "-n", "2", *GRANULAB, "run", str(case), "--out",
-                          str(d / "par")], cwd=d, env=_env(GRANULAB_MPI_CHECK="1"),
+                          str(d / "par")], cwd=d, env=_env(),
                          capture_output=True, text=True, timeout=300)
     assert par.returncode == 0, par.stdout + par.stderr
     return d
@@ -270,15 +276,17 @@ def _final(d: Path):
 
 def test_decomposed_run_conserves_count_mass_liquid_exactly(runs):
     """2 ranks: particles migrate between them (and the cuts are placed at the count
-    median), yet the gathered final state holds every particle once, with the total mass
+    median and moved as the bed moves), yet the gathered final state holds every particle once, with the total mass
     and liquid of the start to the bit (math.fsum: the exact sum, order-free); the run
-    itself asserted the same at every rebuild (GRANULAB_MPI_CHECK=1)."""
+    itself asserted the same at every rebuild ([parallel] check = true), through the
+    cut moves of a 1 % rebalancing threshold."""
     import json
 
     info = json.loads((runs / "par" / "parallel.json").read_text())
     assert info["ranks"] == 2 and info["gas"] == "replicated"
     assert sum(r["owned"] for r in info["per_rank"]) == 714
     assert sum(r["migrated"] for r in info["per_rank"]) > 0
+    assert info["rebalances"] >= 2          # the initial cut and at least one move
     assert all(r["ghosts"] > 0 for r in info["per_rank"])
     ck, fin = _final(runs / "par")
     assert ck.time == pytest.approx(0.005, abs=1e-12)
@@ -318,6 +326,33 @@ def test_decomposed_run_matches_the_single_process_bed(runs):
     assert np.array_equal(fs["pid"], fp["pid"])
     assert np.max(np.abs(fs["x"] - fp["x"])) < 1e-9
     assert np.max(np.abs(fs["v"] - fp["v"])) < 1e-6
+
+
+def _touching_pairs(d: Path) -> dict:
+    """{(lower id, higher id): springs oriented lower -> higher} of the touching pairs in
+    the final checkpoint's contact list."""
+    from granulab.io import load_latest_checkpoint
+
+    a = load_latest_checkpoint(d).arrays
+    n = len(a["pid"])
+    rec = pair_records(a["nl_start"], a["nl_j"], a["nl_hist"], a["nl_touch"], a["pid"],
+                       np.ones(n, bool), np.zeros(n))
+    on = (rec["touch"] == 1) | (rec["touch"] == 2)
+    return {(int(p), int(q)): h for p, q, h in zip(rec["pa"][on], rec["pb"][on], rec["hist"][on])}
+
+
+def test_contact_history_is_carried_across_ranks(runs):
+    """The springs of every touching pair at the end (gathered from both ranks, after
+    the migrations and cut moves) are those of the single-process run: the same set of
+    touching pairs, each tangential / rolling spring within 1e-12 m (the springs are
+    ~1e-6 m; round-off of the different force order, as for the positions).  A run that
+    dropped a pair's history at a migration would restart its spring from zero."""
+    s, p = _touching_pairs(runs / "serial"), _touching_pairs(runs / "par")
+    assert len(s) > 20
+    assert set(s) == set(p)
+    springs = np.array([s[k] for k in s])
+    assert np.max(np.abs(springs)) > 1e-8
+    assert max(float(np.max(np.abs(s[k] - p[k]))) for k in s) < 1e-12
 
 
 def test_mpi_run_rejects_resume_with_exit_code_2(tmp_path):

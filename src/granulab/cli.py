@@ -148,8 +148,6 @@ def run(case: Optional[str] = typer.Argument(None, help="case TOML file or shipp
 def _run_mpi(case, out, device, until, resume, overwrite, from_run) -> None:
     """``granulab run`` on every rank of an MPI job: rank 0 checks the results directory
     and alone prints and writes; a failure on one rank ends the whole job."""
-    import os
-
     from mpi4py import MPI
 
     from .parallel.simulation import ParallelSimulation
@@ -182,9 +180,7 @@ def _run_mpi(case, out, device, until, resume, overwrite, from_run) -> None:
             _fail(problem, EXIT_BAD_INPUT)
         raise typer.Exit(EXIT_BAD_INPUT)
     try:
-        sim = ParallelSimulation(c, out_dir=target, device="cpu", comm=comm,
-                                 axis=os.environ.get("GRANULAB_MPI_AXIS", "z"),
-                                 check=os.environ.get("GRANULAB_MPI_CHECK") == "1")
+        sim = ParallelSimulation(c, out_dir=target, device="cpu", comm=comm)
     except CaseError as err:
         if rank == 0:
             _fail(str(err), EXIT_BAD_INPUT)

@@ -69,6 +69,7 @@ SECTIONS = [
     ("[[spray.nozzles]]", spray_schema.NozzleSpec), ("[spray.droplets]", spray_schema.DropletSpec),
     ("[analysis]", spray_schema.AnalysisSection),
     ("[[analysis.compartments]]", spray_schema.CompartmentSpec),
+    ("[parallel]", schema.ParallelSettings),
 ]
 
 

@@ -330,6 +330,17 @@ class OutputSettings(Strict):
     report: bool = Field(True, description="write report.html at the end")
 
 
+class ParallelSettings(Strict):
+    """How `mpirun -n N granulab run` splits the particles over the ranks (docs/parallel.md)."""
+
+    axis: Literal["x", "y", "z"] = Field("z", description="axis the slabs are cut along (at particle-count quantiles)")
+    rebalance: Positive = Field(
+        0.1, description="count imbalance max/mean - 1 above which the cuts move to the current quantiles "
+        "(checked at every neighbour rebuild) [-]")
+    check: bool = Field(False, description="assert the exact totals of particles, mass and liquid at every "
+                        "rebuild (an allgather of the owned arrays: for debugging)")
+
+
 class Case(Strict):
     """A complete simulation case (the TOML file maps onto this one-to-one)."""
 
@@ -355,6 +366,8 @@ class Case(Strict):
         None, description="a parametrised granulator whose walls, gas boundaries and regions join the case's")
     spray: SpraySection | None = Field(None, description="spray zone, nozzles and liquid deposition (omit: no spray)")
     analysis: AnalysisSection = Field(default_factory=AnalysisSection, description="online analytics: compartments, sampling")
+    parallel: ParallelSettings | None = Field(
+        None, description="MPI domain decomposition settings (omit: the defaults; used only under mpirun)")
 
     # set by the loader: where relative paths are resolved and errors are reported
     source: str | None = Field(None, exclude=True, description="file the case was read from")

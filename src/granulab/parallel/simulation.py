@@ -39,21 +39,21 @@ class ParallelUnsupported(CaseError):
 
 class ParallelSimulation(Simulation):
     """:class:`Simulation` with the particles decomposed over the ranks of ``comm``
-    (default MPI.COMM_WORLD); axis: 'x' | 'y' | 'z' (the slab cut axis); rebalance:
-    the count imbalance that moves the cuts; check: exact conservation asserts at every
-    rebuild (:meth:`DecomposedDEMSolver._check_conservation`)."""
+    (default MPI.COMM_WORLD) as the case's ``[parallel]`` section says
+    (:class:`~granulab.config.schema.ParallelSettings`: the slab cut axis, the count
+    imbalance that moves the cuts, exact conservation asserts at every rebuild)."""
 
-    def __init__(self, case, out_dir=None, device=None, comm=None, axis: str = "z",
-                 rebalance: float = 0.1, check: bool = False):
+    def __init__(self, case, out_dir=None, device=None, comm=None):
+        from ..config.schema import ParallelSettings
+
         if comm is None:
             from mpi4py import MPI
             comm = MPI.COMM_WORLD
         self.comm = comm
         self.rank = comm.Get_rank()
         self._stop_flag = False
-        if axis not in AXES:
-            raise ParallelUnsupported(f"decomposition axis {axis!r} is not allowed; use x, y or z")
         super().__init__(case, out_dir=out_dir, device=device)
+        par = self.case.parallel or ParallelSettings()
         bad = [n for n in ("spray", "particle_flow") if self.context.get(n) is not None]
         if bad:
             raise ParallelUnsupported(
@@ -63,8 +63,8 @@ class ParallelSimulation(Simulation):
         self._mirror_pid = self.backend.to_host(self.mirror.pid).copy()
         # mirror row of the k-th smallest id (the built particles' ids are their rows)
         self._mirror_rows = np.argsort(self._mirror_pid, kind="stable")
-        solver = DecomposedDEMSolver(self.model, self.backend, comm, axis=AXES[axis],
-                                     rebalance=rebalance, check=check)
+        solver = DecomposedDEMSolver(self.model, self.backend, comm, axis=AXES[par.axis],
+                                     rebalance=par.rebalance, check=par.check)
         solver.coupled = self.dem.solver.coupled
         if self.coupler is not None:
             self.coupler._ensure_mean_diameter()  # <d> of all particles, not of one slab
