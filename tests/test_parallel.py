@@ -89,6 +89,72 @@ def test_pair_history_survives_renumbering_with_sign():
     assert part["pb"].tolist() == [11, 12]
 
 
+class SelfComm:
+    """A one-rank communicator with the object collectives the layer uses (in process,
+    no MPI)."""
+
+    def Get_rank(self):
+        return 0
+
+    def Get_size(self):
+        return 1
+
+    def allgather(self, x):
+        return [x]
+
+    def alltoall(self, xs):
+        return list(xs)
+
+    def gather(self, x, root=0):
+        return [x]
+
+
+def test_one_rank_layer_carries_history_and_checks_conservation():
+    """The decomposition layer on one rank (in process): its rebuilds renumber the
+    particles (coarse-cell order) and carry every spring through the id-keyed pair
+    records instead of the solver's index mapping.  A settling bed of 300 beads (skin
+    0.02 d: the list is rebuilt twice after the first build in 400 steps) ends where the plain solver's
+    does to round-off (positions 1e-12 m; the force sums run in another order), with the
+    same touching pairs and springs (1e-13 m).  The exact-conservation check passes,
+    then fires on one particle's mass changed by one ulp (which the fsum of the total
+    would not even see)."""
+    from granulab.bench.dem import BedSpec, make_bed
+    from granulab.parallel.domain import DecomposedDEMSolver
+
+    spec = BedSpec(skin_factor=0.02, columns=8)
+    model, plain_state, plain, _ = make_bed(300, spec, "cpu", threads=1)
+    model2, full, _, _ = make_bed(300, spec, "cpu", threads=1)
+    layer = DecomposedDEMSolver(model2, plain.be, SelfComm(), axis=2, check=True)
+    local = layer.localize(full)
+    for _ in range(400):
+        plain.step(plain_state, spec.dt)
+        layer.step(local, spec.dt)
+    assert local.contacts.rebuilds >= 3 and plain_state.contacts.rebuilds == local.contacts.rebuilds
+    be = plain.be
+
+    def by_id(st):
+        order = np.argsort(be.to_host(st.pid))
+        return be.to_host(st.x)[order]
+
+    assert np.max(np.abs(by_id(plain_state) - by_id(local))) < 1e-12
+
+    def springs(st):
+        pid = be.to_host(st.pid)
+        nl = st.contacts
+        rec = pair_records(be.to_host(nl.start), be.to_host(nl.j), be.to_host(nl.hist),
+                           be.to_host(nl.touch), pid, np.ones(st.n, bool), np.zeros(st.n))
+        on = (rec["touch"] == 1) | (rec["touch"] == 2)
+        return {(int(a), int(b)): h for a, b, h in zip(rec["pa"][on], rec["pb"][on], rec["hist"][on])}
+
+    a, b = springs(plain_state), springs(local)
+    assert len(a) > 300 and set(a) == set(b)
+    assert max(float(np.max(np.abs(a[k] - b[k]))) for k in a) < 1e-13
+    assert max(float(np.max(np.abs(a[k]))) for k in a) > 1e-8
+    local.mass[3] = np.nextafter(local.mass[3], 1.0)
+    with pytest.raises(AssertionError, match="total mass"):
+        layer.rebuild_neighbors(local)
+
+
 def test_world_size_reads_the_launcher_environment(monkeypatch):
     """Outside mpirun: 1 (single-process runs stay on the unchanged path, mpi4py is not
     imported); under Open MPI or MPICH: their rank count."""
@@ -303,10 +369,12 @@ def test_decomposed_run_matches_the_single_process_bed(runs):
     """Same bed statistics as the undecomposed run.  Not bit-identical: an owned
     particle's contact forces are added in another order (its local neighbours differ)
     and a pair straddling the cut is computed on both ranks, each from its own side, so
-    the runs differ from the first contact at round-off (1e-16 relative) and collisions
-    amplify that; after 400 steps the positions agree to 1e-9 m (measured ~1e-12 m) and
-    the bed statistics to 1e-6 relative.  The gas sees the same particles: the pressure
-    drop agrees to 1e-6 relative too."""
+    the runs differ from the first contact at round-off and collisions amplify that.
+    Measured after 400 steps: positions 5e-17 m, velocities 3e-13 m/s apart, the stats
+    rows equal to the 10 digits of stats.csv.  Asserted with margin for a chaotic
+    amplification on another CPU: positions 1e-12 m, velocities 1e-9 m/s, the stats
+    (bed height, mean height, kinetic energy, mean speed, gas pressure drop: the gas
+    sees the same particles) 1e-9 relative, contacts and collisions equal."""
     import csv
 
     def rows(d):
@@ -319,13 +387,14 @@ def test_decomposed_run_matches_the_single_process_bed(runs):
         assert float(a["time"]) == float(b["time"])
         assert float(a["particles"]) == float(b["particles"]) == 714
         for key in ("bed_height", "mean_z", "kinetic_energy", "mean_speed", "gas_pressure_drop"):
-            assert float(b[key]) == pytest.approx(float(a[key]), rel=1e-6, abs=1e-12), key
-        assert abs(float(a["contacts"]) - float(b["contacts"])) <= 1
+            assert float(b[key]) == pytest.approx(float(a[key]), rel=1e-9, abs=1e-15), key
+        assert float(a["contacts"]) == float(b["contacts"])
+        assert float(a["collisions"]) == float(b["collisions"])
     _, fs = _final(runs / "serial")
     _, fp = _final(runs / "par")
     assert np.array_equal(fs["pid"], fp["pid"])
-    assert np.max(np.abs(fs["x"] - fp["x"])) < 1e-9
-    assert np.max(np.abs(fs["v"] - fp["v"])) < 1e-6
+    assert np.max(np.abs(fs["x"] - fp["x"])) < 1e-12
+    assert np.max(np.abs(fs["v"] - fp["v"])) < 1e-9
 
 
 def _touching_pairs(d: Path) -> dict:
@@ -344,15 +413,16 @@ def _touching_pairs(d: Path) -> dict:
 def test_contact_history_is_carried_across_ranks(runs):
     """The springs of every touching pair at the end (gathered from both ranks, after
     the migrations and cut moves) are those of the single-process run: the same set of
-    touching pairs, each tangential / rolling spring within 1e-12 m (the springs are
-    ~1e-6 m; round-off of the different force order, as for the positions).  A run that
+    touching pairs (98 here), each tangential / rolling spring within 1e-13 m (the
+    springs reach 2.4e-6 m; measured 4e-17 m apart: round-off of the different force
+    order, as for the positions).  A run that
     dropped a pair's history at a migration would restart its spring from zero."""
     s, p = _touching_pairs(runs / "serial"), _touching_pairs(runs / "par")
     assert len(s) > 20
     assert set(s) == set(p)
     springs = np.array([s[k] for k in s])
     assert np.max(np.abs(springs)) > 1e-8
-    assert max(float(np.max(np.abs(s[k] - p[k]))) for k in s) < 1e-12
+    assert max(float(np.max(np.abs(s[k] - p[k]))) for k in s) < 1e-13
 
 
 def test_mpi_run_rejects_resume_with_exit_code_2(tmp_path):

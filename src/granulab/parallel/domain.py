@@ -22,8 +22,8 @@ by all ranks together (:meth:`needs_rebuild`), :meth:`rebuild_neighbors`
    every pair that is still a candidate.
 
 Particle count, mass and liquid are conserved exactly by construction (rows are moved,
-never recomputed); the count is checked at every rebuild, and with ``check=True`` the
-exact totals (``math.fsum``, order independent) too.
+never recomputed); the count is checked at every rebuild, and with ``check=True`` every
+particle's mass and liquid against the start, by id, to the bit.
 """
 from __future__ import annotations
 
@@ -108,7 +108,9 @@ def records_to_csr(rec: dict, pid: np.ndarray):
 class DecomposedDEMSolver(DEMSolver):
     """:class:`DEMSolver` on a slab of the particles (module docstring).
 
-    comm: an mpi4py communicator; axis: 0, 1, 2, the cut axis; rebalance: imbalance
+    comm: an mpi4py communicator (only its lower-case object collectives are used, and
+    Isend/Irecv for the ghosts; the reductions are allgathers: a handful of numbers per
+    rank); axis: 0, 1, 2, the cut axis; rebalance: imbalance
     (max/mean - 1) above which the cuts move to the current count quantiles; check:
     assert the exact totals of mass and liquid at every rebuild (an allgather of the
     owned arrays: debugging and tests).
@@ -129,7 +131,7 @@ class DecomposedDEMSolver(DEMSolver):
         self._send: dict[int, np.ndarray] = {}   # peer -> local owned indices it needs
         self._recv: dict[int, slice] = {}        # peer -> its ghost rows here
         self._pending = None                     # pair records of the initial state
-        self._totals: tuple[int, float, float] | None = None
+        self._ref = None  # (N, ids, masses, liquids by id) at the start, for the checks
         #: wall seconds in the ghost exchange and in rebuilds (migration + list build)
         self.timers = {"halo": 0.0, "migration": 0.0}
         #: cut placements (the first included) and owned particles sent to another rank
@@ -156,8 +158,8 @@ class DecomposedDEMSolver(DEMSolver):
         local._extra = dict(full._extra)
         self._load(local, rows, empty_records(full.H), full.time, full.step_count)
         self.n_own = hi - lo
-        mass, liquid = host["mass"], host["liquid"]
-        self._totals = (n, math.fsum(mass), math.fsum(liquid))
+        order = np.argsort(host["pid"], kind="stable")
+        self._ref = (n, host["pid"][order], host["mass"][order], host["liquid"][order])
         return local
 
     def _load(self, state: ParticleState, rows: Rows, rec: dict, time: float, step: int) -> None:
@@ -201,19 +203,15 @@ class DecomposedDEMSolver(DEMSolver):
 
     def needs_rebuild(self, state: ParticleState) -> bool:
         """All ranks rebuild together when any owned particle moved more than skin/2."""
-        from mpi4py import MPI
-
         nl = state.contacts
         mine = not nl.valid
         if not mine and self.n_own:
             mine = float(nl._disp2[:self.n_own].max()) > (0.5 * nl.skin) ** 2
-        return bool(self.comm.allreduce(mine, op=MPI.LOR))
+        return any(self.comm.allgather(bool(mine)))
 
     # ------------------------------------------------------------------ rebuild
     def rebuild_neighbors(self, state: ParticleState) -> None:
         """Migrate, rebalance, new ghosts, then the solver's own rebuild (module doc)."""
-        from mpi4py import MPI
-
         t0 = _time.perf_counter()
         comm, size, rank, be = self.comm, self.size, self.rank, self.be
         names = state.particle_array_names()
@@ -227,14 +225,14 @@ class DecomposedDEMSolver(DEMSolver):
             rec = {k: np.concatenate([rec[k], self._pending[k]]) for k in rec}
             self._pending = None
         own = take(host, slice(0, n_own))
-        r_max = comm.allreduce(float(own["radius"].max()) if n_own else 0.0, op=MPI.MAX)
+        r_max = max(comm.allgather(float(own["radius"].max()) if n_own else 0.0))
         self.cutoff = 2.0 * r_max + self.reach + nl.skin
         ax = self.axis
         coord = own["x"][:, ax]
         # 2. rebalance
         first = rebalance = self.cuts is None
         if not rebalance:
-            counts = comm.allreduce(np.bincount(owner_rank(coord, self.cuts), minlength=size))
+            counts = np.sum(comm.allgather(np.bincount(owner_rank(coord, self.cuts), minlength=size)), axis=0)
             rebalance = imbalance(counts) > self.rebalance
         if rebalance:
             self.cuts = quantile_cuts(np.concatenate(comm.allgather(coord)), size)
@@ -285,19 +283,31 @@ class DecomposedDEMSolver(DEMSolver):
         self.timers["migration"] += _time.perf_counter() - t0
 
     def _check_conservation(self, own: Rows) -> None:
-        from mpi4py import MPI
-
-        n0, m0, l0 = self._totals
-        n = self.comm.allreduce(int(own["pid"].shape[0]), op=MPI.SUM)
+        """Every rebuild: the owned counts add up to the particles at the start.  With
+        ``check``: every particle is owned exactly once, with its own mass and liquid to
+        the bit (an allgather of the owned ids, masses, liquids compared with the start,
+        by id), so the totals are those of the start exactly (reported as math.fsum)."""
+        n0, pid0, mass0, liquid0 = self._ref
+        n = sum(self.comm.allgather(int(own["pid"].shape[0])))
         if n != n0:
             raise AssertionError(f"decomposition lost particles: {n} owned in all, {n0} at the start")
-        if self.check:
-            mass = np.concatenate(self.comm.allgather(own["mass"]))
-            liquid = np.concatenate(self.comm.allgather(own["liquid"]))
-            pids = np.concatenate(self.comm.allgather(own["pid"]))
-            assert np.unique(pids).size == n0, "a particle is owned twice"
-            assert math.fsum(mass) == m0, f"mass {math.fsum(mass)!r} != {m0!r}"
-            assert math.fsum(liquid) == l0, f"liquid {math.fsum(liquid)!r} != {l0!r}"
+        if not self.check:
+            return
+        pids = np.concatenate(self.comm.allgather(own["pid"]))
+        order = np.argsort(pids, kind="stable")
+        mass = np.concatenate(self.comm.allgather(own["mass"]))[order]
+        liquid = np.concatenate(self.comm.allgather(own["liquid"]))[order]
+        bad = []
+        if not np.array_equal(pids[order], pid0):
+            bad.append("the owned particle ids are not those of the start, each once")
+        elif not np.array_equal(mass, mass0):
+            bad.append(f"total mass {math.fsum(mass)!r} kg, {math.fsum(mass0)!r} kg at the start "
+                       f"({int(np.count_nonzero(mass != mass0))} particle(s) changed)")
+        elif not np.array_equal(liquid, liquid0):
+            bad.append(f"total liquid {math.fsum(liquid)!r} kg, {math.fsum(liquid0)!r} kg at the "
+                       f"start ({int(np.count_nonzero(liquid != liquid0))} particle(s) changed)")
+        if bad:
+            raise AssertionError("decomposition broke conservation: " + "; ".join(bad))
 
     # ------------------------------------------------------------------ gather
     def gather(self, state: ParticleState, root: int = 0):
