@@ -425,6 +425,28 @@ def test_contact_history_is_carried_across_ranks(runs):
     assert max(float(np.max(np.abs(s[k] - p[k]))) for k in s) < 1e-13
 
 
+def test_decomposed_checkpoint_resumes_on_one_process(runs, tmp_path):
+    """The decomposed run's final checkpoint (gathered on rank 0, its contact list a
+    half list of the gathered pair records, marked for rebuild) continues on one process:
+    resumed to 0.006 s (80 more steps) it stays within 1e-12 m of the single-process run
+    resumed from its own checkpoint (measured ~1e-16 m: the two states differ by
+    round-off).  Without the carried springs the touching pairs would restart theirs
+    from zero, ~1e-6 m, and the runs would part by far more."""
+    for name in ("serial", "par"):
+        shutil.copytree(runs / name, tmp_path / name)
+        r = subprocess.run([*GRANULAB, "run", "--resume", str(tmp_path / name), "--until", "0.006"],
+                           cwd=tmp_path, env=_env(), capture_output=True, text=True, timeout=300)
+        assert r.returncode == 0, r.stdout + r.stderr
+    ck_s, fs = _final(tmp_path / "serial")
+    ck_p, fp = _final(tmp_path / "par")
+    assert ck_s.time == ck_p.time == pytest.approx(0.006, abs=1e-12)
+    assert np.array_equal(fs["pid"], fp["pid"])
+    assert np.max(np.abs(fs["x"] - fp["x"])) < 1e-12
+    s, p = _touching_pairs(tmp_path / "serial"), _touching_pairs(tmp_path / "par")
+    assert set(s) == set(p)
+    assert max(float(np.max(np.abs(s[k] - p[k]))) for k in s) < 1e-13
+
+
 def test_mpi_run_rejects_resume_with_exit_code_2(tmp_path):
     """--resume is not supported under MPI yet: a clear message, exit code 2."""
     r = subprocess.run([*_launcher(), "-n", "2", *GRANULAB, "run", "--resume", str(tmp_path)],
