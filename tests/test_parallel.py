@@ -155,6 +155,19 @@ def test_one_rank_layer_carries_history_and_checks_conservation():
         layer.rebuild_neighbors(local)
 
 
+def test_spray_case_is_refused_with_file_and_key(tmp_path):
+    """A case with a spray (here the default case) is not run decomposed yet: a
+    CaseError (exit code 2 from the CLI) naming the file, the [spray] key and what is
+    allowed, before anything is written."""
+    from granulab.errors import CaseError
+    from granulab.parallel.simulation import ParallelSimulation
+
+    case = Path(__file__).resolve().parents[1] / "src" / "granulab" / "cases" / "default.toml"
+    with pytest.raises(CaseError, match=r"default\.toml: \[spray\] .*not supported under MPI yet"):
+        ParallelSimulation(case, out_dir=tmp_path / "out", comm=SelfComm())
+    assert not (tmp_path / "out").exists()
+
+
 def test_world_size_reads_the_launcher_environment(monkeypatch):
     """Outside mpirun: 1 (single-process runs stay on the unchanged path, mpi4py is not
     imported); under Open MPI or MPICH: their rank count."""

@@ -54,11 +54,13 @@ class ParallelSimulation(Simulation):
         self._stop_flag = False
         super().__init__(case, out_dir=out_dir, device=device)
         par = self.case.parallel or ParallelSettings()
-        bad = [n for n in ("spray", "particle_flow") if self.context.get(n) is not None]
+        keys = {"spray": "spray", "particle_flow": "pour/outlets"}
+        bad = [k for n, k in keys.items() if self.context.get(n) is not None]
         if bad:
             raise ParallelUnsupported(
-                f"case {self.case.case.name!r}: {', '.join(bad)} not supported under MPI yet "
-                "(run it on one process)")
+                f"case {self.case.case.name!r}: {' and '.join(bad)} not supported under MPI yet "
+                f"(allowed under mpirun: DEM, gas and coupling, probes; run this case on one "
+                "process)", key=bad[0], file=self.case.source)
         self.mirror = self.state
         self._mirror_pid = self.backend.to_host(self.mirror.pid).copy()
         # mirror row of the k-th smallest id (the built particles' ids are their rows)
