@@ -112,8 +112,8 @@ class DecomposedDEMSolver(DEMSolver):
     Isend/Irecv for the ghosts; the reductions are allgathers: a handful of numbers per
     rank); axis: 0, 1, 2, the cut axis; rebalance: imbalance
     (max/mean - 1) above which the cuts move to the current count quantiles; check:
-    assert the exact totals of mass and liquid at every rebuild (an allgather of the
-    owned arrays: debugging and tests).
+    assert at every rebuild that each particle is owned once with its mass and liquid of
+    the start, by id, to the bit (an allgather of the owned arrays: debugging and tests).
     """
 
     def __init__(self, model, backend, comm, axis: int = 2, rebalance: float = 0.1,
@@ -167,12 +167,6 @@ class DecomposedDEMSolver(DEMSolver):
         d = dict(rows)
         d.update(nl_start=start, nl_j=j, nl_hist=hist, nl_touch=touch, nl_x_ref=rows["x"].copy())
         state.load_host(d, time, step, contacts_valid=False)
-
-    def owned_mask(self, state: ParticleState):
-        """(n,) bool on the backend: True for the owned rows."""
-        m = self.be.xp.zeros(state.n, dtype=bool)
-        m[:self.n_own] = True
-        return m
 
     # ------------------------------------------------------------------ per step
     def exchange_halo(self, state: ParticleState) -> None:
