@@ -76,3 +76,36 @@ for dev in cuda cpu; do
   echo "{\"check\": \"cohesive_bottom_spray_0.01s\", \"device\": \"$dev\", \"rc\": $rc, \"wall_s\": $(python3 -c "print(round($t1 - $t0, 2))")}" \
     | tee -a "$OUT/gpu_check.jsonl"
 done
+# heat and mass transfer, drying, growth (issue 14): the thermal kernels' parity case on
+# cpu and cuda, and the laptop heated top-spray case on the GPU for 0.01 s (ledgers close)
+python3 - <<'PY' 2>&1 | tee -a "$OUT/gpu_check.jsonl"
+import json, numpy as np
+from granulab.backend import get_backend
+from test_thermal_cudasim import _thermal_case
+res = {dev: _thermal_case(get_backend(dev)) for dev in ("cpu", "cuda")}
+err = {}
+for k, a in res["cpu"].items():
+    a, b = np.asarray(a, float), np.asarray(res["cuda"][k], float)
+    err[k] = float(np.abs(a - b).max() / max(np.abs(a).max(), 1e-300))
+print(json.dumps({"check": "thermal_cpu_cuda_parity", "max_rel_err": err,
+                  "pass": all(v <= 1e-10 for v in err.values())}))
+PY
+for dev in cuda cpu; do
+  timeout 240 python3 - "$dev" <<'PY' 2>&1 | tee -a "$OUT/gpu_check.jsonl"
+import json, sys, time
+from pathlib import Path
+import granulab
+from granulab.config import load_case
+from granulab.simulation import Simulation
+dev = sys.argv[1]
+case = load_case(Path(granulab.__file__).parent / "cases/top_spray/top_spray_thermal_small.toml")
+case.run.end_time = 0.01
+sim = Simulation(case, out_dir=f"/tmp/gk_thermal_{dev}", device=dev)
+t0 = time.time(); sim.run(); wall = time.time() - t0
+rows = {n: l.row() for n, l in sim.context.ledgers.items()}
+print(json.dumps({"check": "thermal_top_spray_0.01s", "device": dev, "wall_s": round(wall, 2),
+                  "relative_residuals": {n: r["relative_residual"] for n, r in rows.items()},
+                  "T_mean": sim.stats().get("particle_temperature_mean"),
+                  "pass": all(r["relative_residual"] < 1e-9 for r in rows.values())}))
+PY
+done

@@ -266,7 +266,8 @@ def test_declared_fields_match_the_state_and_the_gas_solver(tmp_path):
     for blk in case.particles:
         blk.count = 50
     sim = Simulation(case, out_dir=tmp_path / "o", device="cpu")
-    assert [s.name for s in sim.subsystems] == ["dem", "gas", "coupling", "spray", "probes", "ledgers"]
+    assert [s.name for s in sim.subsystems] == ["dem", "gas", "coupling", "spray", "probes", "thermal",
+                                               "ledgers"]
     declared = {}
     for s in sim.subsystems:
         for f in s.fields():

@@ -23,7 +23,7 @@ from .errors import CFDDivergenceError, CFDInputError, PressureSolveError
 from .model import GasModel
 from .momentum import continuity_balance, momentum_predictor, velocity_correction
 from .pressure import PressureSolver
-from .scalars import scalar_transport
+from .scalars import scalar_boundary_flow, scalar_transport
 from .stencil import FLUID, OUTLET, scheme_code
 from .turbulence import make_turbulence_model
 
@@ -146,6 +146,11 @@ class GasSolver:
             np.max(np.abs(arr.jet_momentum), initial=0.0)) / self.rho
         self._rate = self._inlet_rate
         self.last: Diagnostics | None = None
+        #: cumulative boundary flows of the scalars (the thermal ledgers): None = not
+        #: tracked; else {"temperature"|"humidity": [in, out]} [q m^3] relative to
+        #: scalar_flow_ref, accumulated by _transport_scalars (cfd/scalars.scalar_boundary_flow)
+        self.scalar_flows: dict[str, list[float]] | None = None
+        self.scalar_flow_ref = {"temperature": 0.0, "humidity": 0.0}
 
     # ------------------------------------------------------------ coupling access
     @property
@@ -341,6 +346,8 @@ class GasSolver:
                  self.humidity_bc, self.vapour_source_array)):
             old = getattr(self, name)
             new = getattr(self, f"_{name}_new")
+            if self.scalar_flows is not None:
+                self._book_scalar_flows(name, old, bc, kappa, inv_pr, inv_rho, dt)
             scalar_transport(be, self.grid.n_cells, q_new=new, q=old, vel=self.vel,
                 eps_new=self.eps_new, open_frac=self.open_fraction, flags=self.flags, q_bc=bc,
                 source=src, src_scale=float(scale), mass_source=self.mass_source, nu_eff=self.nu_eff,
@@ -348,6 +355,25 @@ class GasSolver:
                 inv_prt=float(inv_pr), scheme=self.scalar_scheme)
             setattr(self, name, new)
             setattr(self, f"_{name}_new", old)
+
+    def track_scalar_flows(self, temperature_ref: float = 0.0) -> None:
+        """Start accumulating the scalars' boundary flows (:attr:`scalar_flows`)."""
+        if self.scalar_flows is None:
+            self.scalar_flows = {"temperature": [0.0, 0.0], "humidity": [0.0, 0.0]}
+            self.scalar_flow_ref = {"temperature": float(temperature_ref), "humidity": 0.0}
+            self._flow_work = (self.backend.xp.zeros(self.grid.n_padded),
+                               self.backend.xp.zeros(self.grid.n_padded))
+
+    def _book_scalar_flows(self, name, q, bc, kappa, inv_pr, inv_rho, dt) -> None:
+        f_in, f_out = self._flow_work
+        scalar_boundary_flow(self.backend, self.grid.n_cells, flow_in=f_in, flow_out=f_out, q=q,
+            vel=self.vel, eps_new=self.eps_new, open_frac=self.open_fraction, flags=self.flags,
+            q_bc=bc, mass_source=self.mass_source, nu_eff=self.nu_eff, dims=self.dims, h=self.h,
+            inv_rho=inv_rho, kappa=float(kappa), nu_mol=self.nu, inv_prt=float(inv_pr),
+            q_ref=float(self.scalar_flow_ref[name]))
+        tot = self.scalar_flows[name]
+        tot[0] += dt * float(self.backend.xp.sum(f_in))
+        tot[1] += dt * float(self.backend.xp.sum(f_out))
 
     # ------------------------------------------------------------ state / restart
     _STATE_ARRAYS = ("vel", "history", "pressure", "eps_old", "temperature", "humidity",

@@ -5,7 +5,7 @@ import typing
 
 from pydantic import BaseModel
 
-from . import apparatus_schema, gas_schema, schema, spray_schema
+from . import apparatus_schema, gas_schema, schema, spray_schema, thermal_schema
 
 
 def _type_name(ann) -> str:
@@ -69,6 +69,7 @@ SECTIONS = [
     ("[[spray.nozzles]]", spray_schema.NozzleSpec), ("[spray.droplets]", spray_schema.DropletSpec),
     ("[analysis]", spray_schema.AnalysisSection),
     ("[[analysis.compartments]]", spray_schema.CompartmentSpec),
+    ("[thermal]", thermal_schema.ThermalSection),
 ]
 
 

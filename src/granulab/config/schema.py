@@ -15,6 +15,7 @@ from .base import Positive, Strict, Vec3
 from .gas_schema import CouplingSection, GasSection
 from .loader import dump_model, load_model, model_from_dict
 from .spray_schema import AnalysisSection, SpraySection
+from .thermal_schema import ThermalSection
 
 
 class CaseInfo(Strict):
@@ -355,6 +356,8 @@ class Case(Strict):
         None, description="a parametrised granulator whose walls, gas boundaries and regions join the case's")
     spray: SpraySection | None = Field(None, description="spray zone, nozzles and liquid deposition (omit: no spray)")
     analysis: AnalysisSection = Field(default_factory=AnalysisSection, description="online analytics: compartments, sampling")
+    thermal: ThermalSection | None = Field(
+        None, description="heat and mass transfer, film drying, layering growth (omit: isothermal, no drying)")
 
     # set by the loader: where relative paths are resolved and errors are reported
     source: str | None = Field(None, exclude=True, description="file the case was read from")

@@ -85,6 +85,11 @@ class SpraySection(Strict):
     film_thickness: Positive = Field(60e-6, description="zone / nozzle_zone / raycast: liquid film "
                                      "thickness for the wetted area m / (rho_l h_f) [m] (000: h_m ~ 60 um)")
     all_hits: bool = Field(False, description="raycast: count every particle a ray crosses as sprayed (mass to the first)")
+    solids_fraction: float = Field(0.0, ge=0.0, lt=1.0, description="suspension solids mass "
+                                   "fraction 1 - x_w (x_w: water part, 000 PBM slide) [-]; with "
+                                   "[thermal] growth the solids stay on the particle as it dries")
+    solids_density: Positive | None = Field(None, description="density of the dried layer rho_s "
+                                            "[kg/m^3]; default: the particle material's")
 
     @model_validator(mode="after")
     def _model_inputs(self):

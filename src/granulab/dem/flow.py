@@ -43,6 +43,9 @@ class ParticleFlow:
         self.next_pid = 0
         # cumulative totals carried out by all outlets (conservation ledgers) [kg]
         self.removed = {"mass": 0.0, "liquid": 0.0}
+        # further totals other subsystems ask the outlets to keep: name -> fn(state, mask)
+        # returning what the removed particles (mask) carry (e.g. enthalpy [J])
+        self.tallies: dict = {}
 
     def __bool__(self) -> bool:
         return bool(self.pours or self.outlets)
@@ -59,6 +62,8 @@ class ParticleFlow:
                 keep = np.nonzero(~mask)[0]
                 self.removed["mass"] += float(be.to_host(state.mass)[mask].sum())
                 self.removed["liquid"] += float(be.to_host(state.liquid)[mask].sum())
+                for key, fn in self.tallies.items():
+                    self.removed[key] = self.removed.get(key, 0.0) + float(fn(state, mask))
                 state.resize(keep)
                 changed = True
                 log.info("outlet %s: removed %d particles (total %d)", name, int(mask.sum()),

@@ -4,7 +4,7 @@
 
 Importing this package registers the built-in subsystems in :data:`SUBSYSTEMS` (run
 order: ``dem``, ``agglomerates``, ``gas``, ``coupling``, ``spray``, ``particle_flow``,
-``probes``, then ``ledgers``).  A new
+``probes``, ``thermal``, then ``ledgers``).  A new
 subsystem is a module with a :class:`Subsystem` subclass decorated with
 :func:`register_subsystem` plus its import line below.
 """
@@ -15,6 +15,7 @@ from .base import (HOOKS, LOCATIONS, SUBSYSTEMS, FieldSpec, Outputs, RunContext,
 from .build import build_subsystems
 from . import core  # noqa: F401  (registers dem, gas, coupling, spray, particle_flow, probes)
 from . import ledgers  # noqa: F401,E402  (registers ledgers, last)
+from . import thermal  # noqa: F401,E402  (registers thermal, before the ledgers)
 
 __all__ = ["HOOKS", "LOCATIONS", "SUBSYSTEMS", "FieldSpec", "Outputs", "RunContext", "Subsystem",
            "SubsystemProtocol", "build_subsystems", "register_subsystem"]

@@ -49,8 +49,6 @@ class DEMSubsystem(Subsystem):
         FieldSpec("mass", P, (), np.float64, "kg", "mass (solid sphere)"),
         FieldSpec("inertia", P, (), np.float64, "kg m^2", "moment of inertia, 2/5 m r^2"),
         FieldSpec("fixed", P, (), np.int8, "-", "1 = not integrated"),
-        FieldSpec("temperature", P, (), np.float64, "K", "particle temperature (reserved for the "
-                  "heat-transfer subsystem; not integrated yet)"),
         FieldSpec("coll", P, (COLL_WIDTH,), np.float32, "-", "particle-particle collision "
                   "counters: count, sum impact speed [m/s], impact-speed bins, owned contacts now "
                   "(number, sum |F_n|, sum |F_t| [N])"),

@@ -1,0 +1,121 @@
+"""The thermal subsystem in whole runs (issue 14).
+
+* an adiabatic closed box (fixed wet particles hotter than the gas, 2 x 2 x 2 gas cells)
+  conserves total enthalpy and total water (gas + particles + films + pending exchange)
+  to 1e-9 relative over 10^4 DEM steps, while heat and vapour do move;
+* the laptop heated top-spray case: inlet/outlet enthalpy and vapour flows, spray,
+  drying and growth close the energy, water, solids and liquid ledgers to 1e-9; its
+  declared fields reach results.h5 and the size distribution is a series;
+* a case error names the key.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from granulab.config import load_case
+from granulab.errors import CaseError
+from granulab.results import Results
+from granulab.simulation import Simulation
+
+CASES = Path(__file__).resolve().parents[1] / "src" / "granulab" / "cases"
+
+BOX = """
+[case]
+name = "thermal_box"
+[run]
+end_time = 0.1
+dt = 1e-5
+output_interval = 0.02
+checkpoint_interval = 1.0
+max_impact_velocity = 0.1
+[domain]
+lo = [0.0, 0.0, 0.0]
+hi = [0.008, 0.008, 0.008]
+[dem]
+gravity = [0.0, 0.0, 0.0]
+[[materials]]
+name = "p"
+density = 1500.0
+youngs_modulus = 1e7
+poisson_ratio = 0.3
+[[interactions]]
+materials = ["p", "p"]
+restitution = 0.9
+friction = 0.3
+[[particles]]
+name = "bed"
+material = "p"
+count = 8
+size = { kind = "mono", diameter = 2e-3 }
+region = { type = "box", lo = [0.001, 0.001, 0.001], hi = [0.007, 0.007, 0.007] }
+method = "lattice"
+fixed = true
+[gas]
+cells = [2, 2, 2]
+transport_scalars = true
+initial_temperature = 293.15
+[coupling]
+substeps = 10
+[thermal]
+initial_temperature = 330.0
+"""
+
+
+def test_closed_box_conserves_enthalpy_and_water(tmp_path):
+    f = tmp_path / "box.toml"
+    f.write_text(BOX)
+    sim = Simulation(load_case(f), out_dir=tmp_path / "out")
+    st = sim.state
+    st.liquid[...] = 2e-8
+    st.spray[:, 2] = 0.4
+    summary = sim.run()
+    assert sim.state.step_count == 10_000
+    led = sim.context.ledgers
+    en, wa = led["energy"].row(), led["water"].row()
+    for row in (en, wa):
+        assert row["relative_residual"] < 1e-9, row
+    # not trivial: the particles cooled, the gas warmed, water evaporated into the gas
+    assert en["stock_gas_sensible"] > 1.5 * en["initial_gas_sensible"]
+    assert en["stock_particles"] < en["initial_particles"]
+    assert wa["stock_vapour"] > 0.05 * wa["initial_films"]
+    assert en["stock_gas_latent"] > 0.0
+    del summary
+
+
+def test_heated_top_spray_case_balances(tmp_path):
+    case = load_case(CASES / "top_spray" / "top_spray_thermal_small.toml")
+    case.run.end_time = 0.01
+    case.run.output_interval = 0.005
+    sim = Simulation(case, out_dir=tmp_path / "out")
+    sim.run()
+    led = sim.context.ledgers
+    rows = {n: led[n].row() for n in ("energy", "water", "solids", "liquid")}
+    for n, row in rows.items():
+        assert row["relative_residual"] < 1e-9, (n, row)
+    en = rows["energy"]
+    assert en["in_inlet_sensible"] > 0.0 and en["out_outlet_sensible"] > 0.0
+    assert en["stock_particles"] > en["initial_particles"]  # 50 C air heats the bed
+    assert rows["liquid"]["in_sprayed"] > 0.0
+    assert rows["solids"]["in_sprayed"] == pytest.approx(0.2 * (rows["liquid"]["in_sprayed"]
+                                                               - rows["liquid"]["out_overspray"]), rel=1e-9)
+    res = Results(tmp_path / "out")
+    snap = res.particles(-1)
+    for k in ("temperature", "film_temperature", "layer_mass", "film_solids"):
+        assert k in snap
+    assert np.all(snap["temperature"] > 293.0)
+    series = res.series_arrays("size_distribution")
+    assert len(series["time"]) >= 2 and np.all(series["d50"] > 7e-3)
+
+
+def test_thermal_without_gas_scalars_is_a_case_error(tmp_path):
+    text = (CASES / "top_spray" / "top_spray_thermal_small.toml").read_text()
+    f = tmp_path / "bad.toml"
+    f.write_text(text.replace("transport_scalars = true", "transport_scalars = false"))
+    with pytest.raises(CaseError, match=r"gas\.transport_scalars"):
+        Simulation(load_case(f), out_dir=tmp_path / "out")
+    f.write_text(text.replace('transfer = "ranz_marshall"', 'transfer = "nope"'))
+    with pytest.raises(CaseError, match=r"thermal\.transfer.*gunn, ranz_marshall"):
+        Simulation(load_case(f), out_dir=tmp_path / "out")
