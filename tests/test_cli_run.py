@@ -226,7 +226,8 @@ def test_interrupted_apparatus_run_resumes_bit_identically(tmp_path, sig):
     a, b = load_latest_checkpoint(ref), load_latest_checkpoint(out)
     assert a.step == b.step
     oa, ob = np.argsort(a.arrays["pid"]), np.argsort(b.arrays["pid"])
-    for k in ("x", "v", "w", "liquid", "residence", "coll"):
+    for k in ("x", "v", "w", "liquid", "residence", "coll", "temperature", "film_temperature",
+              "layer_mass", "radius"):
         assert np.array_equal(a.arrays[k][oa], b.arrays[k][ob]), k
     for k in ("gas_vel", "gas_pressure"):
         assert np.array_equal(a.arrays[k], b.arrays[k]), k

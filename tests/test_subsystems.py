@@ -315,13 +315,13 @@ def test_allocation_checks_and_registration_order():
             name = "late"
 
         register_subsystem(Late, before="probes")
-        assert list(SUBSYSTEMS)[-3:] == ["late", "probes", "ledgers"]
+        assert list(SUBSYSTEMS)[-4:] == ["late", "probes", "thermal", "ledgers"]
 
         class Plain(Subsystem):
             name = "plain"
 
         register_subsystem(Plain)  # without `before`: still ahead of the ledgers
-        assert list(SUBSYSTEMS)[-3:] == ["probes", "plain", "ledgers"]
+        assert list(SUBSYSTEMS)[-3:] == ["thermal", "plain", "ledgers"]
         with pytest.raises(ValueError, match="no such subsystem"):
             register_subsystem(Late, before="nope")
     finally:

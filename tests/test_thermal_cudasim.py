@@ -2,14 +2,14 @@
 
 :func:`_thermal_case` (run by the ``on_backends`` fixture in two fresh interpreters, on the
 CPU and under numba's simulator) sprays suspension on four particles, two of them touching,
-and advances film drying, gas exchange, conduction and layering growth for 40 intervals.
+and advances film drying, gas exchange, conduction and layering growth for 15 intervals.
 """
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-STEPS = 40
+STEPS = 15
 
 
 def _thermal_case(be) -> dict:

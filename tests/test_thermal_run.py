@@ -87,6 +87,7 @@ def test_closed_box_conserves_enthalpy_and_water(tmp_path):
 
 def test_heated_top_spray_case_balances(tmp_path):
     case = load_case(CASES / "top_spray" / "top_spray_thermal_small.toml")
+    case.particles[0].count = 300
     case.run.end_time = 0.01
     case.run.output_interval = 0.005
     sim = Simulation(case, out_dir=tmp_path / "out")
@@ -98,7 +99,8 @@ def test_heated_top_spray_case_balances(tmp_path):
     en = rows["energy"]
     assert en["in_inlet_sensible"] > 0.0 and en["out_outlet_sensible"] > 0.0
     assert en["stock_particles"] > en["initial_particles"]  # 50 C air heats the bed
-    assert rows["liquid"]["in_sprayed"] > 0.0
+    landed = rows["liquid"]["in_sprayed"] - rows["liquid"]["out_overspray"]
+    assert landed > 0.0 and rows["water"]["in_sprayed"] == pytest.approx(0.8 * landed, rel=1e-9)
     assert rows["solids"]["in_sprayed"] == pytest.approx(0.2 * (rows["liquid"]["in_sprayed"]
                                                                - rows["liquid"]["out_overspray"]), rel=1e-9)
     res = Results(tmp_path / "out")

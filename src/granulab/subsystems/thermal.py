@@ -345,7 +345,7 @@ class ThermalSubsystem(Subsystem):
         the next step's heat [W/m^3] and vapour [kg/m^3/s] sources."""
         if self.gas is None:
             return
-        g, xp = self.gas, self.be.xp
+        g = self.gas
         grid = g.grid
         d = g.last
         heat = grid.interior(g.heat_source_array).reshape(-1)
