@@ -252,11 +252,15 @@ class ThermalSubsystem(Subsystem):
         self._zeros3 = xp.zeros((n, 3))
 
     def _gas_at_particles(self):
-        """Gas temperature and humidity at the particles with the coupling's shares."""
+        """Gas temperature and humidity at the particles with the coupling's void-fraction
+        shares (:class:`~granulab.coupling.voidfraction.VoidFraction`, updated to the
+        current positions; the same pieces then spread the particles' sources)."""
         st, xp, cp, g = self.state, self.be.xp, self.coupler, self.gas
         vf = cp.vf
-        if vf.cell.shape[0] != st.n:
-            vf.update(st.x, st.radius)
+        # the pieces of the particles' positions now (the coupler recomputes its own at every
+        # exchange, so this does not touch the momentum coupling, and a restart, which
+        # rebuilds them from the restored positions, continues bit-identically)
+        vf.update(st.x, st.radius)
         share = vf.weight / xp.sum(vf.weight, axis=1, keepdims=True)
         t_cell = g.grid.interior(g.temperature).reshape(-1)
         y_cell = g.grid.interior(g.humidity).reshape(-1)
