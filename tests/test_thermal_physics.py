@@ -224,3 +224,25 @@ def test_seed_reading_of_x_w_in_the_growth_law():
     assert dv == pytest.approx(M * (1 - x_w) / rho_s, rel=1e-8)
     assert film.layered_radius(R0, M * (1 - x_w), rho_s) == pytest.approx(sol.y[0, -1], rel=1e-10)
     assert abs(dv - M * x_w / rho_s) > 0.5 * dv  # the issue's reading differs
+
+
+def test_particle_wall_conduction_through_the_hertz_contact_radius():
+    """A sphere pressed on a wall with F_n: r_c = (3 F_n R / (4 E*))^(1/3) (Hertz) and
+    q = 4 r_c k_eff (T_w - T_p) (002 eq (11)), k_eff = k_s k_w / (k_s + k_w)."""
+    from granulab.thermal import conduction as cond
+
+    xp = BE.xp
+    R, F, e_star, k_s, k_w = 1e-3, 0.05, 2e7, 2.0, 15.0
+    tally = np.zeros((1, 2, 4), dtype=np.float32)
+    tally[0, 1, 2] = F  # normal force on wall 1 (dem.forces WT_FORCE); wall 0 not touched
+    q, qw = xp.zeros(1), xp.zeros(1)
+    k_eff = k_s * k_w / (k_s + k_w)
+    cond.gather_heat_body(BE, 1, start=xp.zeros(2, dtype=np.int64), in_start=xp.zeros(2, dtype=np.int64),
+                          in_k=xp.zeros(0, dtype=np.int32), q_pair=xp.zeros(0),
+                          wall_tally=xp.asarray(tally), material=xp.zeros(1, dtype=np.int32),
+                          radius=xp.asarray(np.array([R])), temperature=xp.asarray(np.array([300.0])),
+                          e_star_wall=xp.asarray(np.full((1, 2), e_star)), k_eff_wall=k_eff,
+                          t_wall=350.0, walls_on=1, q_cond=q, q_wall=qw)
+    r_c = (3 * float(np.float32(F)) * R / (4 * e_star)) ** (1 / 3)
+    assert float(qw[0]) == pytest.approx(4 * r_c * k_eff * 50.0, rel=1e-12)
+    assert float(q[0]) == float(qw[0])
