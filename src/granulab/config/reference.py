@@ -5,7 +5,7 @@ import typing
 
 from pydantic import BaseModel
 
-from . import apparatus_schema, gas_schema, schema, spray_schema
+from . import apparatus_schema, gas_schema, schema, spray_schema, thermal_schema
 
 
 def _type_name(ann) -> str:
@@ -70,6 +70,7 @@ SECTIONS = [
     ("[analysis]", spray_schema.AnalysisSection),
     ("[[analysis.compartments]]", spray_schema.CompartmentSpec),
     ("[parallel]", schema.ParallelSettings),
+    ("[thermal]", thermal_schema.ThermalSection),
 ]
 
 

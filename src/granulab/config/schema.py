@@ -15,6 +15,7 @@ from .base import Positive, Strict, Vec3
 from .gas_schema import CouplingSection, GasSection
 from .loader import dump_model, load_model, model_from_dict
 from .spray_schema import AnalysisSection, SpraySection
+from .thermal_schema import ThermalSection
 
 
 class CaseInfo(Strict):
@@ -368,6 +369,8 @@ class Case(Strict):
     analysis: AnalysisSection = Field(default_factory=AnalysisSection, description="online analytics: compartments, sampling")
     parallel: ParallelSettings | None = Field(
         None, description="MPI domain decomposition settings (omit: the defaults; used only under mpirun)")
+    thermal: ThermalSection | None = Field(
+        None, description="heat and mass transfer, film drying, layering growth (omit: isothermal, no drying)")
 
     # set by the loader: where relative paths are resolved and errors are reported
     source: str | None = Field(None, exclude=True, description="file the case was read from")
