@@ -53,8 +53,8 @@ def test_predicted_velocity_and_projection_coefficient():
     assert predicted_velocity(1.0, u, dt, X, 0.0) == pytest.approx(u + dt * X)
     # very strong coupling: u* -> X/β (drag-dominated terminal state)
     assert predicted_velocity(eps, u, 1.0, X, 1e12) == pytest.approx(X / 1e12, rel=1e-6)
-    assert projection_coefficient(0.7, eps, dt, b) == pytest.approx(0.7 * eps**2 / (eps + dt * b))
-    assert projection_coefficient(1.0, eps, dt, 0.0) == pytest.approx(eps)
+    assert projection_coefficient(0.7, eps, dt, b, eps) == pytest.approx(0.7 * eps**2 / (eps + dt * b))
+    assert projection_coefficient(1.0, eps, dt, 0.0, eps) == pytest.approx(eps)
 
 
 def test_smagorinsky_and_effective_diffusivity():

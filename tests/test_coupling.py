@@ -65,7 +65,13 @@ def test_fixed_packed_bed_reproduces_ergun(void_fraction):
     # column, 4 mm cells, Gidaspow drag (its Ergun branch, 003 eq (7)).  Steady state:
     # the pressure gradient in the bed (least squares over the cells 6 mm from its ends,
     # minus the gas's own rho_g g) against Ergun (1952) at the mean eps_g of those cells.
-    # Measured: +1.1, +0.8, +0.4 % (divided) at 0.1, 0.3, 0.6 m/s.
+    # Measured: +1.1, +0.8, +0.4 % (divided) at 0.1, 0.3, 0.6 m/s.  'centre' puts each
+    # bead wholly in one 4 mm cell (about 10 beads a cell): eps scatters by 0.043 from
+    # cell to cell and, with the cells' resistances now added in series along the flow
+    # at every jump of eps (cfd/momentum.py jump_pressure_fraction), the bed's gradient
+    # is that of the scatter, not Ergun at the mean eps: +3.1, +2.4, +1.6 % measured,
+    # against +3.5, +3.0, +2.7 % for the cells' Ergun gradients in series along z and the
+    # 25 columns in parallel (Ergun's (1 - eps)^2/eps^3 is convex).
     d, L, bed, pos = _ergun_bed()
     for U in (0.1, 0.3, 0.6):
         grid = StaggeredGrid.from_bounds([0, 0, 0], [L, L, 0.08], (5, 5, 20))
@@ -85,7 +91,7 @@ def test_fixed_packed_bed_reproduces_ergun(void_fraction):
         ergun = ergun_pressure_gradient(U, float(eps[:, :, sel].mean()), d,
                                         gas.model.gas.viscosity, gas.rho)
         assert slope == pytest.approx(ergun, rel=0.05), (U, slope, ergun)
-        assert abs(slope / ergun - 1.0) < 0.02
+        assert abs(slope / ergun - 1.0) < (0.02 if void_fraction == "divided" else 0.035)
 
 
 @pytest.mark.parametrize("void_fraction", ["centre", "divided", "smoothed"])

@@ -15,11 +15,15 @@ control volumes use ε alone so that small cut cells do not limit the time step.
 
 Time stepping (fractional step, incremental pressure):
 
-    (ε' + Δt β/ρ) u* = ε' u + Δt [AB2(-adv + diff) + ε'(g - ∇p/ρ) + s/ρ],
-    u = u* - Δt ε'/(ε' + Δt β/ρ) ∇φ,        p ← p + ρ φ,
+    (ε' + Δt β/ρ) u* = ε' u + Δt [AB2(-adv + diff) + ε_p(g - ∇p/ρ) + s/ρ],
+    u = u* - Δt ε_p/(ε' + Δt β/ρ) ∇φ,        p ← p + ρ φ,
 
 where ε' is ε at the new time and φ solves ∇·(K ∇φ) = (∇·(φε u*) + ∂(φε)/∂t - S_m/ρ)/Δt
-with K = φ_f ε'_f²/(ε'_f + Δt β_f/ρ) (= ε_g with β = 0, DESIGN.md §3).
+with K = φ_f ε'_f ε_p,f/(ε'_f + Δt β_f/ρ) (= ε_g with β = 0, DESIGN.md §3).  On a face
+ε'_f is the mean of its two cells; where they differ (the ends of a bed) β_f and ε_p,f
+treat the two half cells in series so that the whole-bed pressure drop is the sum of
+the cells' drag laws (:func:`jump_pressure_fraction`); elsewhere β_f = (β_P + β_E)/2 and
+ε_p,f = ε'_f.
 """
 from __future__ import annotations
 
@@ -37,10 +41,34 @@ def predicted_velocity(eps_new, u_old, dt, explicit, beta_over_rho):
 
 
 @physics
-def projection_coefficient(open_frac, eps_new, dt, beta_over_rho):
-    """K = φ ε'² / (ε' + Δt β/ρ): pressure-equation coefficient at a face (reduces to
-    φ ε_g without drag, DESIGN.md §3)."""
-    return open_frac * eps_new * eps_new / (eps_new + dt * beta_over_rho)
+def projection_coefficient(open_frac, eps_new, dt, beta_over_rho, eps_pressure):
+    """K = φ ε' ε_p / (ε' + Δt β/ρ): pressure-equation coefficient at a face, ε_p the
+    fraction multiplying ∇p in the face's momentum equation (= ε' except at a jump of
+    ε, :func:`jump_pressure_fraction`; K = φ ε_g without drag, DESIGN.md §3)."""
+    return open_frac * eps_new * eps_pressure / (eps_new + dt * beta_over_rho)
+
+
+@physics
+def jump_pressure_fraction(b_P, b_E, eps_P, eps_E, eps_mean):
+    """ε_p of a face between cells P and E whose gas fractions differ [-].
+
+    The face's control volume is half of P and half of E.  In a drag-dominated bed each
+    half carries the superficial flux U of the face with its own resistance:
+    ε_c ∇p_c = -β_c U/ε_c, so ∇p_c ∝ β_c/ε_c² and the pressure force on the gas of
+    the face volume, Σ_c w_c ε_c ∇p_c, equals ε_p Δp/h with
+
+        ε_p = Σ_c w_c β_c/ε_c / Σ_c w_c β_c/ε_c²,      b_c = w_c β_c   [kg/m³/s].
+
+    With the face drag β_f = ε_f Σ_c w_c β_c/ε_c (ε_f = (ε_P + ε_E)/2, its flux
+    U = ε_f u_f) the steady face equation then gives Δp/h = -Σ_c w_c β_c U/ε_c², the
+    two half cells' Ergun drops in series (the series-resistance / harmonic-conductance
+    interface rule of Patankar 1980, Numerical Heat Transfer and Fluid Flow, §4.2-4),
+    where the arithmetic means of ε and β lost a large part of it at a bed's ends.
+    Without drag on either side: the arithmetic mean ``eps_mean``."""
+    den = b_P / (eps_P * eps_P) + b_E / (eps_E * eps_E)
+    if den > 0.0:
+        return (b_P / eps_P + b_E / eps_E) / den
+    return eps_mean
 
 
 @physics
@@ -54,6 +82,22 @@ def _closed_behind(i, j, k, d, s, flags, nx, ny, nz, px, py, pz):
             return True
     a, b, c = shift(i, j, k, d, s, nx, ny, nz, px, py, pz)
     return flags[cell_flat(a, b, c, ny, nz)] != FLUID
+
+
+@physics
+def _drag_share(i, j, k, d, s, flags, nx, ny, nz, px, py, pz):
+    """Share of cell (i,j,k)'s particle drag (β, β v_p) that goes to its face on side
+    ``-s`` along ``d``: 1/2, or 1 where its face on side ``s`` is a wall or a solid
+    face (no momentum equation there; the solid takes no gas momentum).  Behind an
+    inlet or an outlet the other half belongs to the boundary: the pressure there is
+    the boundary's (bed_pressure_drop extrapolates half a cell to it), so charging it
+    to the inner face would count the boundary half cell twice (+0.75 cell of a bed
+    resting on the distributor)."""
+    a, b, c = shift(i, j, k, d, s, nx, ny, nz, px, py, pz)
+    kind = flags[cell_flat(a, b, c, ny, nz)]
+    if kind == FLUID or kind == INLET or kind == OUTLET:
+        return 0.5
+    return 1.0
 
 
 @kernel
@@ -92,7 +136,8 @@ def momentum_predictor(t, vel, vel_star, hist, G, pressure, eps_old, eps_new, op
         elif kind == OUTLET:
             vel_star[f] = vel[f]
             G[f] = 2.0 * projection_coefficient(
-                open_frac[inner], e_in, dt, (beta[inner] + mass_source[inner]) * inv_rho) * area / h_c
+                open_frac[inner], e_in, dt, (beta[inner] + mass_source[inner]) * inv_rho,
+                e_in) * area / h_c
         else:
             vel_star[f] = 0.0
             G[f] = 0.0
@@ -214,11 +259,26 @@ def momentum_predictor(t, vel, vel_star, hist, G, pressure, eps_old, eps_new, op
     # predicted gives this face its whole source (Σ_faces V s_f = Σ_cells V s)
     w_P = 1.0 if _closed_behind(i, j, k, c, -1, flags, nx, ny, nz, px, py, pz) else 0.5
     w_E = 1.0 if _closed_behind(ie, je, ke, c, 1, flags, nx, ny, nz, px, py, pz) else 0.5
-    beta_f = w_P * beta[P] + w_E * beta[E]
-    s_f = (w_P * (source[c * N + P] + jet_momentum[c * N + P])
-           + w_E * (source[c * N + E] + jet_momentum[c * N + E]))
+    # At a jump of ε (a bed's ends) each half cell keeps its own ε: the drag of half c
+    # acts on the interstitial velocity ε_f u_f/ε_c of the face's flux (the velocity the
+    # coupling hands to that cell's particles, coupling/gas_fields.py), and ∇p carries
+    # the fraction ε_p of the two halves in series (jump_pressure_fraction).  Where
+    # ε_P = ε_E both reduce exactly (bit for bit) to the arithmetic means.
+    d_P = _drag_share(i, j, k, c, -1, flags, nx, ny, nz, px, py, pz)
+    d_E = _drag_share(ie, je, ke, c, 1, flags, nx, ny, nz, px, py, pz)
+    e_P = eps_new[P]
+    e_E = eps_new[E]
+    e_new = 0.5 * (e_P + e_E)
+    b_P = d_P * beta[P]
+    b_E = d_E * beta[E]
+    beta_f = b_P * (e_new / e_P) + b_E * (e_new / e_E)
+    if e_P == e_E:
+        e_p = e_new
+    else:
+        e_p = jump_pressure_fraction(b_P, b_E, e_P, e_E, e_new)
+    s_f = (d_P * source[c * N + P] + w_P * jet_momentum[c * N + P]
+           + d_E * source[c * N + E] + w_E * jet_momentum[c * N + E])
     ms_f = w_P * mass_source[P] + w_E * mass_source[E]
-    e_new = 0.5 * (eps_new[P] + eps_new[E])
     if c == 0:
         g_c = gx
     elif c == 1:
@@ -228,10 +288,10 @@ def momentum_predictor(t, vel, vel_star, hist, G, pressure, eps_old, eps_new, op
     expl = -adv + diff
     ab = c_new * expl - c_old * hist[f]
     hist[f] = expl
-    rhs = ab + e_new * (g_c - (pressure[E] - pressure[P]) * inv_rho / h_c) + s_f * inv_rho
+    rhs = ab + e_p * (g_c - (pressure[E] - pressure[P]) * inv_rho / h_c) + s_f * inv_rho
     vel_star[f] = predicted_velocity(e_new, u0, dt, rhs, (beta_f + ms_f) * inv_rho)
     phi_f = min(open_frac[P], open_frac[E])
-    G[f] = projection_coefficient(phi_f, e_new, dt, (beta_f + ms_f) * inv_rho) * area / h_c
+    G[f] = projection_coefficient(phi_f, e_new, dt, (beta_f + ms_f) * inv_rho, e_p) * area / h_c
 
 
 @physics

@@ -386,6 +386,32 @@ class GasSolver:
         self._inlet_factor = {}
 
     # ------------------------------------------------------------ output
+    def pressure_drop(self) -> tuple[float, float]:
+        """(Δp, Δp_hydro) [Pa] across the domain along gravity (z without gravity): Δp
+        from the lowest to the highest boundary face (cell-layer mean pressures
+        extrapolated linearly half a cell to the faces), Δp_hydro the gas column's own
+        weight between them; ``bed_pressure_drop`` = Δp - Δp_hydro."""
+        grid, xp = self.grid, self.backend.xp
+        grav = np.asarray(self.model.gravity, dtype=float)
+        axis = int(np.argmax(np.abs(grav))) if np.any(grav) else 2
+        p = grid.interior(self.pressure)
+        n = grid.shape[axis]
+
+        def layer(k):
+            sl = [slice(None)] * 3
+            sl[axis] = k
+            return float(xp.mean(p[tuple(sl)]))
+
+        p_lo, p_hi = layer(0), layer(n - 1)
+        height = (n - 1) * grid.spacing[axis]
+        if n >= 2:  # the cell centres sit half a cell inside the boundary faces
+            p_lo += 0.5 * (p_lo - layer(1))
+            p_hi += 0.5 * (p_hi - layer(n - 2))
+            height = n * grid.spacing[axis]
+        # the gas column's own weight between the two faces (p is higher downstream of g)
+        sign = 1.0 if grav[axis] <= 0 else -1.0
+        return p_lo - p_hi, sign * self.rho * float(np.linalg.norm(grav)) * height
+
     def cell_velocity(self) -> np.ndarray:
         """(nx, ny, nz, 3) cell-centred gas velocity (host copy) [m/s]."""
         return cell_centred_velocity(self.grid, self.backend.to_host(self.vel))

@@ -70,6 +70,7 @@ class CFDDEMCoupler:
         self._open = xp.asarray(phi > 0.0)
         self.rho_g = float(gas.model.gas.density)
         self.mu_g = float(gas.model.gas.viscosity)
+        self._rho_gravity = tuple(self.rho_g * float(v) for v in gas.model.gravity)
         state.add_gas_arrays()
         self.eps_p = xp.ones(state.n)
         self.next_gas_step = 0
@@ -101,8 +102,11 @@ class CFDDEMCoupler:
         eps = g.grid.interior(g.eps_new if g._eps_pending else g.eps_old).reshape(-1)
         if self._cell_fields is None or self._cell_fields[0] != g.step_count:
             # the gas changes only in its steps: compute once per gas step, reuse until the next
-            self._cell_fields = (g.step_count, self.fields.velocity(g.vel),
-                                 self.fields.pressure_gradient(g.pressure))
+            # the gas fraction and beta of the step that made vel and pressure
+            eps_step = g.grid.interior(g.eps_old)
+            self._cell_fields = (g.step_count, self.fields.velocity(g.vel, eps_step),
+                                 self.fields.pressure_gradient(g.pressure, eps_step, g.beta,
+                                                               self._rho_gravity))
         _, u, gp = self._cell_fields
         self._u_cell = u
         gas_to_particle_body(self.be, st.n, cell=self.vf.cell, weight=self.vf.weight,

@@ -219,27 +219,7 @@ class GasSubsystem(Subsystem):
         without the gas's own hydrostatic part [Pa]; the mean gas fraction, the last gas
         step's CFL, pressure iterations and number of DEM steps per gas step."""
         g, xp = self.solver, self.ctx.backend.xp
-        grid = g.grid
-        grav = np.asarray(g.model.gravity, dtype=float)
-        axis = int(np.argmax(np.abs(grav))) if np.any(grav) else 2
-        p = grid.interior(g.pressure)
-        n = grid.shape[axis]
-
-        def layer(k):
-            sl = [slice(None)] * 3
-            sl[axis] = k
-            return float(xp.mean(p[tuple(sl)]))
-
-        p_lo, p_hi = layer(0), layer(n - 1)
-        height = (n - 1) * grid.spacing[axis]
-        if n >= 2:  # the cell centres sit half a cell inside the boundary faces
-            p_lo += 0.5 * (p_lo - layer(1))
-            p_hi += 0.5 * (p_hi - layer(n - 2))
-            height = n * grid.spacing[axis]
-        dp = p_lo - p_hi
-        # the gas column's own weight between the two faces (p is higher downstream of g)
-        sign = 1.0 if grav[axis] <= 0 else -1.0
-        hydro = sign * g.rho * float(np.linalg.norm(grav)) * height
+        dp, hydro = g.pressure_drop()
         d = g.last
         coupling = self.ctx.get("coupling")
         return {"gas_pressure_drop": dp, "bed_pressure_drop": dp - hydro,
