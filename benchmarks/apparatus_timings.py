@@ -36,13 +36,16 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=400)
     ap.add_argument("--small", action="store_true", help="the *_small cases instead of the seed-size ones")
     ap.add_argument("--threads", type=int, default=None)
+    ap.add_argument("--time-scheme", default=None,
+                    help="gas numerics.time_scheme instead of the case's (e.g. semi_implicit)")
     ap.add_argument("names", nargs="*", help="case paths relative to the cases folder")
     a = ap.parse_args()
     paths = [CASES_DIR / f"{n}.toml" for n in a.names] if a.names else cases(a.small)
     for p in paths:
         t0 = time.perf_counter()
         try:
-            r = run_coupled_benchmark(p, steps=a.steps, device="cpu", threads=a.threads, warmup=20)
+            r = run_coupled_benchmark(p, steps=a.steps, device="cpu", threads=a.threads, warmup=20,
+                                      time_scheme=a.time_scheme)
         except Exception as err:  # noqa: BLE001 - report and go on with the next case
             r = {"error": f"{type(err).__name__}: {err}"}
         r["case"] = p.relative_to(CASES_DIR).with_suffix("").as_posix()

@@ -15,8 +15,10 @@ from ..config import load_case
 
 
 def run_coupled_benchmark(case_path, steps: int = 2000, device: str = "auto",
-                          threads: int | None = None, warmup: int = 100) -> dict:
-    """Time ``steps`` coupled steps of the case at ``case_path``; returns the JSON-ready dict."""
+                          threads: int | None = None, warmup: int = 100,
+                          time_scheme: str | None = None) -> dict:
+    """Time ``steps`` coupled steps of the case at ``case_path``; returns the JSON-ready dict.
+    ``time_scheme``: the gas ``numerics.time_scheme`` to run instead of the case's."""
     from ..backend import get_backend
     from ..backend.device import prefer_threading_layer
     from ..dem.particle_source import planned_particle_count
@@ -28,6 +30,8 @@ def run_coupled_benchmark(case_path, steps: int = 2000, device: str = "auto",
 
     if case.gas is None:
         raise ValueError(f"{case_path}: not a coupled case (no [gas] section)")
+    if time_scheme is not None:
+        case.gas.numerics.time_scheme = time_scheme
     case.output.vtk = False
     case.output.hdf5 = False
     case.output.report = False
@@ -68,6 +72,7 @@ def run_coupled_benchmark(case_path, steps: int = 2000, device: str = "auto",
             "steps": steps,
             "gas_cells": cells,
             "gas_steps": gas_steps,
+            "time_scheme": case.gas.numerics.time_scheme,
             **be.describe(),
             "dt": dt,
             "seconds": el,

@@ -20,7 +20,7 @@ from .turbulence import make_turbulence_model
 
 log = logging.getLogger(__name__)
 
-TIME_SCHEMES = ("ab2", "euler")
+TIME_SCHEMES = ("ab2", "euler", "semi_implicit")
 
 
 def _in_range(value, key, lo, hi, unit, lo_open=True):
@@ -79,9 +79,15 @@ class GasModel:
     gravity : [m/s²]
     turbulence : registry name ('laminar', 'smagorinsky') and its parameters
     momentum_scheme, scalar_scheme : 'central' | 'upwind' | 'tvd'
-    time_scheme : 'ab2' (Adams-Bashforth 2 for advection + diffusion) | 'euler'
-    cfl : target Courant number of the automatic time step (0 < cfl <= 1)
+    time_scheme : 'ab2' (Adams-Bashforth 2 for advection + diffusion) | 'euler' |
+        'semi_implicit' (backward Euler for upwind advection, diffusion and drag, the
+        scheme's higher-order part deferred; cfd/momentum.py)
+    cfl : target Courant number of the automatic time step of the explicit schemes
+        (0 < cfl <= 1)
+    implicit_cfl : target Courant number of 'semi_implicit' (0 < . <= 50)
+    implicit_sweeps : most Jacobi sweeps of its momentum system per step
     cfl_abort : a step whose Courant number exceeds this raises CFDDivergenceError
+        ('semi_implicit': this times implicit_cfl / cfl)
     dt_max : upper bound of the automatic time step [s]
     transport_scalars : solve temperature and humidity
     """
@@ -104,11 +110,27 @@ class GasModel:
     transport_scalars: bool = True
     cfl: float = 0.5
     cfl_abort: float = 2.0
+    implicit_cfl: float = 2.0
+    implicit_sweeps: int = 30
     dt_max: float = 1e-2
     solid_below: float = 0.01
     min_open_cells: int = 8
     arrays: BoundaryArrays = field(init=False, repr=False)
     open_fraction: np.ndarray = field(init=False, repr=False)
+
+    @property
+    def semi_implicit(self) -> bool:
+        return self.time_scheme == "semi_implicit"
+
+    @property
+    def target_cfl(self) -> float:
+        """Courant number the automatic time step aims at [-]."""
+        return self.implicit_cfl if self.semi_implicit else self.cfl
+
+    @property
+    def abort_cfl(self) -> float:
+        """Courant number above which a step aborts [-]."""
+        return self.cfl_abort * (self.implicit_cfl / self.cfl if self.semi_implicit else 1.0)
 
     def __post_init__(self):
         self.gas.validate()
@@ -129,6 +151,10 @@ class GasModel:
         make_turbulence_model(self.turbulence, **self.turbulence_params)
         _in_range(self.cfl, "numerics.cfl", 0.0, 1.0, "")
         _in_range(self.cfl_abort, "numerics.cfl_abort", self.cfl, 100.0, "")
+        _in_range(self.implicit_cfl, "numerics.implicit_cfl", 0.0, 50.0, "")
+        if not (isinstance(self.implicit_sweeps, int) and 1 <= self.implicit_sweeps <= 1000):
+            raise CFDInputError("numerics.implicit_sweeps", self.implicit_sweeps,
+                                "an integer in [1, 1000]")
         _in_range(self.dt_max, "numerics.dt_max", 0.0, 1e3, "s")
         _in_range(self.solid_below, "geometry.solid_below", 0.0, 0.5, "")
         _in_range(self.initial_temperature, "initial_temperature", 0.0, 5000.0, "K")

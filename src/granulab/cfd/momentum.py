@@ -29,8 +29,10 @@ from __future__ import annotations
 
 from granulab.backend import kernel, physics
 
-from .stencil import (FLUID, INLET, OUTLET, axis_flag, axis_size, cell_flat, component,
-                      decode_cell, face_context, face_value, shift)
+from .stencil import (ADVECTION_SCHEMES, FLUID, INLET, OUTLET, axis_flag, axis_size, cell_flat,
+                      component, decode_cell, face_context, face_value, shift)
+
+UPWIND = ADVECTION_SCHEMES["upwind"]
 
 
 @physics
@@ -100,14 +102,160 @@ def _drag_share(i, j, k, d, s, flags, nx, ny, nz, px, py, pz):
     return 1.0
 
 
+@physics
+def face_transport(vel, w, i, j, k, c, ie, je, ke, P, E, f, N, n_c, per_c, ic, nx, ny, nz,
+                   px, py, pz, h, eps_old, nu_eff, flags, face_bc, scheme):
+    """(adv, diff, dg) of interior face f of component c: the advective-form advection
+    Σ m (q - u) / h and the diffusion ∇·(ε ν ∇u) [m/s²·ε] of the face values ``w`` with
+    the mass fluxes m of the velocity ``vel`` (w = vel: the explicit operator), and dg
+    = ∂(diff - adv)/∂w_f of the *upwind* operator (<= 0; the Jacobi diagonal of the
+    semi-implicit step)."""
+    v0 = vel[f]
+    u0 = w[f]
+    adv = 0.0
+    diff = 0.0
+    dg = 0.0
+    for d in range(3):
+        h_d = h[d]
+        if d == c:
+            a, b, e = shift(i, j, k, c, -1, nx, ny, nz, px, py, pz)
+            Wc = cell_flat(a, b, e, ny, nz)
+            um1 = w[c * N + Wc]
+            up1 = w[c * N + E]
+            if per_c != 0 or ic - 2 >= 0:
+                a, b, e = shift(i, j, k, c, -2, nx, ny, nz, px, py, pz)
+                um2 = w[c * N + cell_flat(a, b, e, ny, nz)]
+            else:
+                um2 = um1
+            if per_c != 0 or ic + 2 <= n_c:
+                a, b, e = shift(i, j, k, c, 2, nx, ny, nz, px, py, pz)
+                up2 = w[c * N + cell_flat(a, b, e, ny, nz)]
+            else:
+                up2 = up1
+            m_p = eps_old[E] * 0.5 * (v0 + vel[c * N + E])
+            m_m = eps_old[P] * 0.5 * (vel[c * N + Wc] + v0)
+            if m_p >= 0.0:
+                q_p = face_value(um1, u0, up1, scheme)
+            else:
+                q_p = face_value(up2, up1, u0, scheme)
+            if m_m >= 0.0:
+                q_m = face_value(um2, um1, u0, scheme)
+            else:
+                q_m = face_value(up1, u0, um1, scheme)
+            adv += (m_p * (q_p - u0) - m_m * (q_m - u0)) / h_d
+            diff += (eps_old[E] * nu_eff[E] * (up1 - u0)
+                     - eps_old[P] * nu_eff[P] * (u0 - um1)) / (h_d * h_d)
+            dg += (min(m_p, 0.0) - max(m_m, 0.0)) / h_d - (eps_old[E] * nu_eff[E]
+                                                         + eps_old[P] * nu_eff[P]) / (h_d * h_d)
+            continue
+        n_d = axis_size(d, nx, ny, nz)
+        per_d = axis_flag(d, px, py, pz)
+        idd = component(i, j, k, d)
+        # cells beside P and E across d (clamped: ghosts mirror the interior)
+        a, b, e = shift(i, j, k, d, 1, nx, ny, nz, px, py, pz)
+        Pp = cell_flat(a, b, e, ny, nz)
+        a, b, e = shift(ie, je, ke, d, 1, nx, ny, nz, px, py, pz)
+        Ep = cell_flat(a, b, e, ny, nz)
+        a, b, e = shift(i, j, k, d, -1, nx, ny, nz, px, py, pz)
+        Pm = cell_flat(a, b, e, ny, nz)
+        a, b, e = shift(ie, je, ke, d, -1, nx, ny, nz, px, py, pz)
+        Em = cell_flat(a, b, e, ny, nz)
+        plus_ghost = per_d == 0 and idd == n_d
+        minus_ghost = per_d == 0 and idd == 1
+        # mirrored cell indices for ε and ν at the edges
+        Ppc = P if plus_ghost else Pp
+        Epc = E if plus_ghost else Ep
+        Pmc = P if minus_ghost else Pm
+        Emc = E if minus_ghost else Em
+        eps_ep = 0.25 * (eps_old[P] + eps_old[E] + eps_old[Ppc] + eps_old[Epc])
+        eps_em = 0.25 * (eps_old[P] + eps_old[E] + eps_old[Pmc] + eps_old[Emc])
+        enu_p = 0.25 * (eps_old[P] * nu_eff[P] + eps_old[E] * nu_eff[E]
+                        + eps_old[Ppc] * nu_eff[Ppc] + eps_old[Epc] * nu_eff[Epc])
+        enu_m = 0.25 * (eps_old[P] * nu_eff[P] + eps_old[E] * nu_eff[E]
+                        + eps_old[Pmc] * nu_eff[Pmc] + eps_old[Emc] * nu_eff[Emc])
+        m_p = eps_ep * 0.5 * (vel[d * N + P] + vel[d * N + E])
+        m_m = eps_em * 0.5 * (vel[d * N + Pm] + vel[d * N + Em])
+        # + side
+        if plus_ghost:
+            wall = 0.5 * (face_bc[c * N + Pp] + face_bc[c * N + Ep])
+            if flags[Pp] == OUTLET and flags[Ep] == OUTLET:
+                up1 = u0
+                q_p = u0
+            else:
+                up1 = 2.0 * wall - u0
+                q_p = wall
+        else:
+            up1 = w[c * N + Pp]
+            q_p = 0.0
+        # - side
+        if minus_ghost:
+            wall = 0.5 * (face_bc[c * N + Pm] + face_bc[c * N + Em])
+            if flags[Pm] == OUTLET and flags[Em] == OUTLET:
+                um1 = u0
+                q_m = u0
+            else:
+                um1 = 2.0 * wall - u0
+                q_m = wall
+        else:
+            um1 = w[c * N + Pm]
+            q_m = 0.0
+        if not plus_ghost:
+            if m_p >= 0.0:
+                q_p = face_value(um1, u0, up1, scheme)
+            else:
+                if per_d != 0 or idd + 2 <= n_d:
+                    a, b, e = shift(i, j, k, d, 2, nx, ny, nz, px, py, pz)
+                    up2 = w[c * N + cell_flat(a, b, e, ny, nz)]
+                else:
+                    up2 = up1
+                q_p = face_value(up2, up1, u0, scheme)
+        if not minus_ghost:
+            if m_m >= 0.0:
+                if per_d != 0 or idd - 2 >= 1:
+                    a, b, e = shift(i, j, k, d, -2, nx, ny, nz, px, py, pz)
+                    um2 = w[c * N + cell_flat(a, b, e, ny, nz)]
+                else:
+                    um2 = um1
+                q_m = face_value(um2, um1, u0, scheme)
+            else:
+                q_m = face_value(up1, u0, um1, scheme)
+        adv += (m_p * (q_p - u0) - m_m * (q_m - u0)) / h_d
+        diff += (enu_p * (up1 - u0) - enu_m * (u0 - um1)) / (h_d * h_d)
+        # diagonal of the upwind operator: inflow through a side, twice the
+        # diffusion towards a mirrored wall ghost, nothing towards an outlet ghost
+        if plus_ghost:
+            if not (flags[Pp] == OUTLET and flags[Ep] == OUTLET):
+                dg += min(m_p, 0.0) / h_d - 2.0 * enu_p / (h_d * h_d)
+        else:
+            dg += min(m_p, 0.0) / h_d - enu_p / (h_d * h_d)
+        if minus_ghost:
+            if not (flags[Pm] == OUTLET and flags[Em] == OUTLET):
+                dg += -max(m_m, 0.0) / h_d - 2.0 * enu_m / (h_d * h_d)
+        else:
+            dg += -max(m_m, 0.0) / h_d - enu_m / (h_d * h_d)
+    return adv, diff, dg
+
+
 @kernel
-def momentum_predictor(t, vel, vel_star, hist, G, pressure, eps_old, eps_new, open_frac,
+def momentum_predictor(t, vel, w, vel_star, hist, G, pressure, eps_old, eps_new, open_frac,
                        beta, source, jet_momentum, mass_source, nu_eff, flags, face_bc,
-                       dims, h, dt, inv_rho, gx, gy, gz, c_new, c_old, scheme):
+                       dims, h, dt, inv_rho, gx, gy, gz, c_new, c_old, scheme, mode):
     """u* and the level-0 pressure conductance G of face t (all three components).
 
     ``face_bc`` (face layout) holds the superficial inlet velocity on inlet faces and,
-    on the ghost cells of walls, the wall velocity components (disjoint entries)."""
+    on the ghost cells of walls, the wall velocity components (disjoint entries).
+
+    mode 0: explicit advection and diffusion (AB2 / Euler, ``hist`` their last value);
+    ``w`` is not read.  Semi-implicit (backward Euler for advection, diffusion and drag,
+    advection upwind with the mass fluxes of ``vel``, the scheme's correction over
+    upwind deferred, i.e. explicit; Khosla & Rubin 1974), solved by Jacobi sweeps:
+
+        (ε' + Δt β/ρ) u* - Δt L_up(u*) = ε' u + Δt [L_s(u) - L_up(u) + ε_p(g - ∇p/ρ) + s/ρ],
+
+    mode 1: ``hist`` = L_s(u) - L_up(u) and the first sweep from u* = u;
+    mode 2: one sweep from the iterate ``w``:
+    u*_new = (ε' u + Δt [L_up(w) - D w + hist + ...]) / (ε' + Δt β/ρ - Δt D), D the
+    diagonal of L_up (<= 0, so each sweep contracts the error by Δt|D| / (ε' + Δt|D|))."""
     nx, ny, nz, px, py, pz, N, c, i, j, k, n_c, per_c, ic, P, f = face_context(t, dims)
     if per_c != 0 and ic == 0:
         return
@@ -151,110 +299,27 @@ def momentum_predictor(t, vel, vel_star, hist, G, pressure, eps_old, eps_new, op
     u0 = vel[f]
     adv = 0.0
     diff = 0.0
-    for d in range(3):
-        h_d = h[d]
-        if d == c:
-            a, b, e = shift(i, j, k, c, -1, nx, ny, nz, px, py, pz)
-            Wc = cell_flat(a, b, e, ny, nz)
-            um1 = vel[c * N + Wc]
-            up1 = vel[c * N + E]
-            if per_c != 0 or ic - 2 >= 0:
-                a, b, e = shift(i, j, k, c, -2, nx, ny, nz, px, py, pz)
-                um2 = vel[c * N + cell_flat(a, b, e, ny, nz)]
-            else:
-                um2 = um1
-            if per_c != 0 or ic + 2 <= n_c:
-                a, b, e = shift(i, j, k, c, 2, nx, ny, nz, px, py, pz)
-                up2 = vel[c * N + cell_flat(a, b, e, ny, nz)]
-            else:
-                up2 = up1
-            m_p = eps_old[E] * 0.5 * (u0 + up1)
-            m_m = eps_old[P] * 0.5 * (um1 + u0)
-            if m_p >= 0.0:
-                q_p = face_value(um1, u0, up1, scheme)
-            else:
-                q_p = face_value(up2, up1, u0, scheme)
-            if m_m >= 0.0:
-                q_m = face_value(um2, um1, u0, scheme)
-            else:
-                q_m = face_value(up1, u0, um1, scheme)
-            adv += (m_p * (q_p - u0) - m_m * (q_m - u0)) / h_d
-            diff += (eps_old[E] * nu_eff[E] * (up1 - u0)
-                     - eps_old[P] * nu_eff[P] * (u0 - um1)) / (h_d * h_d)
-            continue
-        n_d = axis_size(d, nx, ny, nz)
-        per_d = axis_flag(d, px, py, pz)
-        idd = component(i, j, k, d)
-        # cells beside P and E across d (clamped: ghosts mirror the interior)
-        a, b, e = shift(i, j, k, d, 1, nx, ny, nz, px, py, pz)
-        Pp = cell_flat(a, b, e, ny, nz)
-        a, b, e = shift(ie, je, ke, d, 1, nx, ny, nz, px, py, pz)
-        Ep = cell_flat(a, b, e, ny, nz)
-        a, b, e = shift(i, j, k, d, -1, nx, ny, nz, px, py, pz)
-        Pm = cell_flat(a, b, e, ny, nz)
-        a, b, e = shift(ie, je, ke, d, -1, nx, ny, nz, px, py, pz)
-        Em = cell_flat(a, b, e, ny, nz)
-        plus_ghost = per_d == 0 and idd == n_d
-        minus_ghost = per_d == 0 and idd == 1
-        # mirrored cell indices for ε and ν at the edges
-        Ppc = P if plus_ghost else Pp
-        Epc = E if plus_ghost else Ep
-        Pmc = P if minus_ghost else Pm
-        Emc = E if minus_ghost else Em
-        eps_ep = 0.25 * (eps_old[P] + eps_old[E] + eps_old[Ppc] + eps_old[Epc])
-        eps_em = 0.25 * (eps_old[P] + eps_old[E] + eps_old[Pmc] + eps_old[Emc])
-        enu_p = 0.25 * (eps_old[P] * nu_eff[P] + eps_old[E] * nu_eff[E]
-                        + eps_old[Ppc] * nu_eff[Ppc] + eps_old[Epc] * nu_eff[Epc])
-        enu_m = 0.25 * (eps_old[P] * nu_eff[P] + eps_old[E] * nu_eff[E]
-                        + eps_old[Pmc] * nu_eff[Pmc] + eps_old[Emc] * nu_eff[Emc])
-        m_p = eps_ep * 0.5 * (vel[d * N + P] + vel[d * N + E])
-        m_m = eps_em * 0.5 * (vel[d * N + Pm] + vel[d * N + Em])
-        # + side
-        if plus_ghost:
-            wall = 0.5 * (face_bc[c * N + Pp] + face_bc[c * N + Ep])
-            if flags[Pp] == OUTLET and flags[Ep] == OUTLET:
-                up1 = u0
-                q_p = u0
-            else:
-                up1 = 2.0 * wall - u0
-                q_p = wall
+    adv_u = 0.0
+    diff_u = 0.0
+    w_f = u0
+    if mode == 0:
+        adv, diff, dg = face_transport(vel, vel, i, j, k, c, ie, je, ke, P, E, f, N, n_c,
+                                       per_c, ic, nx, ny, nz, px, py, pz, h, eps_old, nu_eff,
+                                       flags, face_bc, scheme)
+    else:
+        if mode == 1:
+            adv, diff, dg = face_transport(vel, vel, i, j, k, c, ie, je, ke, P, E, f, N, n_c,
+                                           per_c, ic, nx, ny, nz, px, py, pz, h, eps_old,
+                                           nu_eff, flags, face_bc, scheme)
+            src = vel
         else:
-            up1 = vel[c * N + Pp]
-            q_p = 0.0
-        # - side
-        if minus_ghost:
-            wall = 0.5 * (face_bc[c * N + Pm] + face_bc[c * N + Em])
-            if flags[Pm] == OUTLET and flags[Em] == OUTLET:
-                um1 = u0
-                q_m = u0
-            else:
-                um1 = 2.0 * wall - u0
-                q_m = wall
-        else:
-            um1 = vel[c * N + Pm]
-            q_m = 0.0
-        if not plus_ghost:
-            if m_p >= 0.0:
-                q_p = face_value(um1, u0, up1, scheme)
-            else:
-                if per_d != 0 or idd + 2 <= n_d:
-                    a, b, e = shift(i, j, k, d, 2, nx, ny, nz, px, py, pz)
-                    up2 = vel[c * N + cell_flat(a, b, e, ny, nz)]
-                else:
-                    up2 = up1
-                q_p = face_value(up2, up1, u0, scheme)
-        if not minus_ghost:
-            if m_m >= 0.0:
-                if per_d != 0 or idd - 2 >= 1:
-                    a, b, e = shift(i, j, k, d, -2, nx, ny, nz, px, py, pz)
-                    um2 = vel[c * N + cell_flat(a, b, e, ny, nz)]
-                else:
-                    um2 = um1
-                q_m = face_value(um2, um1, u0, scheme)
-            else:
-                q_m = face_value(up1, u0, um1, scheme)
-        adv += (m_p * (q_p - u0) - m_m * (q_m - u0)) / h_d
-        diff += (enu_p * (up1 - u0) - enu_m * (u0 - um1)) / (h_d * h_d)
+            src = w
+        adv_u, diff_u, dg = face_transport(vel, src, i, j, k, c, ie, je, ke, P, E, f, N, n_c,
+                                           per_c, ic, nx, ny, nz, px, py, pz, h, eps_old,
+                                           nu_eff, flags, face_bc, UPWIND)
+        if mode == 1:
+            hist[f] = (-adv + diff) - (-adv_u + diff_u)
+        w_f = src[f]
     # ---- sources: cell values to the face; a cell whose other face along c is not
     # predicted gives this face its whole source (Σ_faces V s_f = Σ_cells V s)
     w_P = 1.0 if _closed_behind(i, j, k, c, -1, flags, nx, ny, nz, px, py, pz) else 0.5
@@ -285,11 +350,16 @@ def momentum_predictor(t, vel, vel_star, hist, G, pressure, eps_old, eps_new, op
         g_c = gy
     else:
         g_c = gz
-    expl = -adv + diff
-    ab = c_new * expl - c_old * hist[f]
-    hist[f] = expl
+    bo = (beta_f + ms_f) * inv_rho
+    if mode == 0:
+        expl = -adv + diff
+        ab = c_new * expl - c_old * hist[f]
+        hist[f] = expl
+    else:
+        ab = (-adv_u + diff_u) - dg * w_f + hist[f]
+        bo -= dg
     rhs = ab + e_p * (g_c - (pressure[E] - pressure[P]) * inv_rho / h_c) + s_f * inv_rho
-    vel_star[f] = predicted_velocity(e_new, u0, dt, rhs, (beta_f + ms_f) * inv_rho)
+    vel_star[f] = predicted_velocity(e_new, u0, dt, rhs, bo)
     phi_f = min(open_frac[P], open_frac[E])
     G[f] = projection_coefficient(phi_f, e_new, dt, (beta_f + ms_f) * inv_rho, e_p) * area / h_c
 

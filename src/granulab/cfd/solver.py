@@ -30,6 +30,18 @@ from .turbulence import make_turbulence_model
 log = logging.getLogger(__name__)
 
 
+def _sparse_linalg(xp):
+    """scipy.sparse.linalg for NumPy arrays, cupyx.scipy.sparse.linalg for CuPy."""
+    if xp.__name__ == "cupy":
+        import cupyx.scipy.sparse.linalg as la
+    else:
+        import scipy.sparse.linalg as la
+    return la
+
+#: relative residual (2-norm, Jacobi-preconditioned) of the semi-implicit momentum solve
+IMPLICIT_TOLERANCE = 1e-8
+
+
 @dataclass
 class Diagnostics:
     """Per-step numbers for the run loop.
@@ -114,6 +126,10 @@ class GasSolver:
             grid.face_values(vel, c)[...] = model.initial_velocity[c]
         self.vel = be.asarray(vel)
         self.vel_star = xp.zeros(3 * N)
+        # the Jacobi iterate of the semi-implicit predictor
+        self._vel_iter = None
+        self._vel_c0 = None
+        self.momentum_sweeps = 0
         self.history = xp.zeros(3 * N)
         self.conductance = xp.zeros(3 * N)
         self.pressure = be.asarray(arr.pressure_bc.copy())
@@ -239,16 +255,20 @@ class GasSolver:
         h = np.asarray(self.grid.spacing)
         dt = m.dt_max
         rate = max(self._rate, self._inlet_rate)
+        cfl = m.target_cfl
         if rate > 0.0:
-            dt = min(dt, m.cfl / rate)
+            dt = min(dt, cfl / rate)
         nu_max = float(self.backend.xp.max(self.nu_eff))
-        kappa = max(nu_max, m.gas.thermal_diffusivity, m.gas.vapour_diffusivity)
+        if m.semi_implicit:
+            kappa = 0.0  # momentum diffusion implicit; the scalars sub-cycle (_scalar_substeps)
+        else:
+            kappa = max(nu_max, m.gas.thermal_diffusivity, m.gas.vapour_diffusivity)
         if kappa > 0.0:
             dt = min(dt, 0.9 / (4.0 * kappa * float(np.sum(1.0 / h**2))))
         # body forces and jet sources must not accelerate the gas past the CFL target
         g = self._source_accel
         if g > 0.0:
-            dt = min(dt, math.sqrt(2.0 * m.cfl * float(h.min()) / g))
+            dt = min(dt, math.sqrt(2.0 * cfl * float(h.min()) / g))
         return dt
 
     def step(self, dt: float | None = None) -> Diagnostics:
@@ -274,13 +294,17 @@ class GasSolver:
             c_new, c_old = 1.0, 0.0
         inv_rho = 1.0 / self.rho
         gx, gy, gz = (float(v) for v in m.gravity)
-        momentum_predictor(be, grid.n_face_threads, vel=self.vel, vel_star=self.vel_star,
-            hist=self.history, G=self.conductance, pressure=self.pressure, eps_old=self.eps_old,
-            eps_new=self.eps_new, open_frac=self.open_fraction, beta=self.beta_array,
-            source=self.source, jet_momentum=self.jet_momentum, mass_source=self.mass_source,
-            nu_eff=self.nu_eff, flags=self.flags, face_bc=self.face_bc, dims=self.dims, h=self.h,
-            dt=dt, inv_rho=inv_rho, gx=gx, gy=gy, gz=gz, c_new=c_new, c_old=c_old,
-            scheme=self.momentum_scheme)
+        kw = dict(vel=self.vel, hist=self.history, G=self.conductance, pressure=self.pressure,
+                  eps_old=self.eps_old, eps_new=self.eps_new, open_frac=self.open_fraction,
+                  beta=self.beta_array, source=self.source, jet_momentum=self.jet_momentum,
+                  mass_source=self.mass_source, nu_eff=self.nu_eff, flags=self.flags,
+                  face_bc=self.face_bc, dims=self.dims, h=self.h, dt=dt, inv_rho=inv_rho,
+                  gx=gx, gy=gy, gz=gz, c_new=c_new, c_old=c_old, scheme=self.momentum_scheme)
+        if m.semi_implicit:
+            self._semi_implicit_predictor(kw)
+        else:
+            momentum_predictor(be, grid.n_face_threads, w=self.vel, vel_star=self.vel_star,
+                               mode=0, **kw)
         ps = self.pressure_solver
         ps.update_coefficients()
         continuity_balance(be, grid.n_cells, vel=self.vel_star, eps_old=self.eps_old,
@@ -299,8 +323,6 @@ class GasSolver:
             G=self.conductance, phi=self.correction, pressure=self.pressure, eps_new=self.eps_new,
             open_frac=self.open_fraction, flags=self.flags, dims=self.dims, h=self.h, dt=dt,
             rho=self.rho)
-        if m.transport_scalars:
-            self._transport_scalars(dt)
         # diagnostics (work arrays of the pressure solver are free now)
         res, scale, rate = ps.z, ps.p, ps.q
         continuity_balance(be, grid.n_cells, vel=self.vel, eps_old=self.eps_old,
@@ -308,6 +330,10 @@ class GasSolver:
             flags=self.flags, dims=self.dims, h=self.h, dt=dt, inv_rho=inv_rho, mode=1, out_a=res,
             out_b=scale, out_c=rate)
         max_rate = float(xp.max(rate))
+        if m.transport_scalars:
+            n_sub = self._scalar_substeps(dt, max_rate) if m.semi_implicit else 1
+            for _ in range(n_sub):
+                self._transport_scalars(dt / n_sub)
         max_scale = float(xp.max(scale))
         cont = float(xp.max(res)) / max_scale if max_scale > 0.0 else 0.0
         cfl = max_rate * dt
@@ -322,12 +348,61 @@ class GasSolver:
         if not (math.isfinite(cfl) and math.isfinite(cont)):
             raise CFDDivergenceError("NaN or Inf in the gas velocity", step=self.step_count,
                                      time=self.time, max_cfl=cfl)
-        if cfl > m.cfl_abort:
+        if cfl > m.abort_cfl:
             raise CFDDivergenceError(
-                f"Courant number above numerics.cfl_abort = {m.cfl_abort:g}; reduce dt "
+                f"Courant number above {m.abort_cfl:g} (numerics.cfl_abort); reduce dt "
                 f"(stable_dt() = {self.stable_dt():.3g} s)", step=self.step_count,
                 time=self.time, max_cfl=cfl)
         return diag
+
+    def _semi_implicit_predictor(self, kw: dict) -> None:
+        """u* of the semi-implicit momentum system (cfd/momentum.py).
+
+        The momentum kernel's Jacobi sweep is the affine map J(w) = M w + J(0); u*
+        solves the Jacobi-preconditioned system (I - M) u* = J(0), here by restarted
+        GMRES (scipy.sparse.linalg, cupyx on the GPU) with the sweep as its
+        matrix-free product, started from one sweep from u, to a relative residual of
+        IMPLICIT_TOLERANCE or ``implicit_sweeps`` products.  (Plain Jacobi contracts by
+        only C/(1 + C) per sweep at a Courant number C.)"""
+        be, xp, n = self.backend, self.backend.xp, self.grid.n_face_threads
+        momentum_predictor(be, n, w=self.vel, vel_star=self.vel_star, mode=1, **kw)
+        self.momentum_sweeps = 1
+        if self.model.implicit_sweeps <= 1:
+            return
+        if self._vel_iter is None:
+            self._vel_iter = xp.zeros_like(self.vel)
+        if self._vel_c0 is None:
+            self._vel_c0 = xp.zeros_like(self.vel)
+        out, c0 = self._vel_iter, self._vel_c0
+        momentum_predictor(be, n, w=xp.zeros_like(self.vel), vel_star=c0, mode=2, **kw)
+
+        def product(x):
+            x = xp.ascontiguousarray(x.ravel())
+            momentum_predictor(be, n, w=x, vel_star=out, mode=2, **kw)
+            self.momentum_sweeps += 1
+            return x - out + c0
+
+        la = _sparse_linalg(xp)
+        size = int(self.vel.shape[0])
+        op = la.LinearOperator((size, size), matvec=product, dtype=self.vel.dtype)
+        restart = min(20, self.model.implicit_sweeps)
+        x, _ = la.gmres(op, c0, x0=self.vel_star.copy(), rtol=IMPLICIT_TOLERANCE, atol=0.0,
+                        restart=restart, maxiter=max(1, self.model.implicit_sweeps // restart))
+        xp.copyto(self.vel_star, x.ravel())
+
+    def _scalar_substeps(self, dt: float, rate: float) -> int:
+        """Explicit scalar sub-steps in a semi-implicit gas step of ``dt`` [s]: Courant
+        number (``rate`` = max Σ_d |u_d|/h_d [1/s]) <= ``cfl`` and the explicit
+        diffusion bound of the effective diffusivity κ + ν_t/Pr_t in each."""
+        m, g = self.model, self.model.gas
+        h = np.asarray(self.grid.spacing)
+        nu_t = max(float(self.backend.xp.max(self.nu_eff)) - self.nu, 0.0)
+        kappa = max(g.thermal_diffusivity + nu_t / g.turbulent_prandtl,
+                    g.vapour_diffusivity + nu_t / g.turbulent_schmidt)
+        n = math.ceil(rate * dt / m.cfl * (1.0 - 1e-12))
+        if kappa > 0.0:
+            n = max(n, math.ceil(dt * 4.0 * kappa * float(np.sum(1.0 / h**2)) / 0.9))
+        return max(1, n)
 
     def _transport_scalars(self, dt: float) -> None:
         be = self.backend

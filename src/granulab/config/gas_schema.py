@@ -66,10 +66,21 @@ class GasNumerics(Strict):
     momentum_scheme: Scheme = Field("tvd", description="advection scheme of the momentum [-]")
     scalar_scheme: Scheme = Field("tvd", description="advection scheme of temperature and "
                                                      "humidity [-]")
-    time_scheme: Literal["ab2", "euler"] = Field(
-        "ab2", description="explicit terms: Adams-Bashforth 2 or forward Euler [-]")
+    time_scheme: Literal["ab2", "euler", "semi_implicit"] = Field(
+        "ab2", description="gas momentum in time [-]: explicit advection and diffusion by "
+                           "Adams-Bashforth 2 or forward Euler (time step: cfl), or "
+                           "semi_implicit: backward Euler for upwind advection, diffusion and "
+                           "drag with the momentum_scheme's higher-order part deferred, solved "
+                           "by Jacobi sweeps (time step: implicit_cfl)")
     cfl: float = Field(0.5, gt=0.0, le=1.0, description="target Courant number of the "
                                                          "automatic gas time step [-]")
+    implicit_cfl: float = Field(2.0, gt=0.0, le=50.0,
+                                description="semi_implicit: target Courant number of the "
+                                            "automatic gas time step (accuracy, not "
+                                            "stability, bounds it) [-]")
+    implicit_sweeps: int = Field(30, ge=1, le=1000,
+                                 description="semi_implicit: most Jacobi sweeps of the momentum "
+                                             "system per gas step [-]")
     cfl_abort: float = Field(2.0, gt=0.0, le=100.0, description="a gas step above this Courant "
                                                                  "number aborts the run (exit 3) [-]")
     dt_max: float = Field(1e-2, gt=0.0, le=1e3, description="upper bound of the gas time step [s]")

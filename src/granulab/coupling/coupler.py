@@ -12,8 +12,12 @@ Scheme of one coupling interval, starting at DEM step k (particles at t_k, gas a
    steps k+1 .. k+n see F = beta_i (u_g - v) (implicit in the kicks, dem/integrator.py)
    and -V_p grad p (in ``f_ext``, buoyancy included).
 
-n is ``coupling.substeps``, reduced when the gas CFL limit (``GasSolver.stable_dt``) is
-shorter than n dt_DEM.  Everything the next interval needs is in the particle state
+n is ``coupling.substeps``, reduced when the gas time step (``GasSolver.stable_dt``) is
+shorter than n dt_DEM: with the explicit gas schemes that is the CFL bound of the
+fastest cell (``numerics.cfl``, the nozzle jets); with ``time_scheme = "semi_implicit"``
+it is an accuracy bound, the Courant number ``numerics.implicit_cfl`` (default 2:
+tests/test_semi_implicit.py measures the resulting error against the explicit step on
+a nozzle jet), so n = min(substeps, floor(C_impl h / (|u|_max dt_DEM))).  Everything the next interval needs is in the particle state
 (beta, u_gas, f_ext) and the gas state, so a checkpoint at any step restarts exactly.
 """
 from __future__ import annotations
