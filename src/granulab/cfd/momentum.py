@@ -15,18 +15,24 @@ control volumes use ε alone so that small cut cells do not limit the time step.
 
 Time stepping (fractional step, incremental pressure):
 
-    (ε' + Δt β/ρ) u* = ε' u + Δt [AB2(-adv + diff) + ε'(g - ∇p/ρ) + s/ρ],
-    u = u* - Δt ε'/(ε' + Δt β/ρ) ∇φ,        p ← p + ρ φ,
+    (ε' + Δt β/ρ) u* = ε' u + Δt [AB2(-adv + diff) + ε_p(g - ∇p/ρ) + s/ρ],
+    u = u* - Δt ε_p/(ε' + Δt β/ρ) ∇φ,        p ← p + ρ φ,
 
 where ε' is ε at the new time and φ solves ∇·(K ∇φ) = (∇·(φε u*) + ∂(φε)/∂t - S_m/ρ)/Δt
-with K = φ_f ε'_f²/(ε'_f + Δt β_f/ρ) (= ε_g with β = 0, DESIGN.md §3).
+with K = φ_f ε'_f ε_p,f/(ε'_f + Δt β_f/ρ) (= ε_g with β = 0, DESIGN.md §3).  On a face
+ε'_f is the mean of its two cells; where they differ (the ends of a bed) β_f and ε_p,f
+treat the two half cells in series so that the whole-bed pressure drop is the sum of
+the cells' drag laws (:func:`jump_pressure_fraction`); elsewhere β_f = (β_P + β_E)/2 and
+ε_p,f = ε'_f.
 """
 from __future__ import annotations
 
 from granulab.backend import kernel, physics
 
-from .stencil import (FLUID, INLET, OUTLET, axis_flag, axis_size, cell_flat, component,
-                      decode_cell, face_context, face_value, shift)
+from .stencil import (ADVECTION_SCHEMES, FLUID, INLET, OUTLET, axis_flag, axis_size, cell_flat,
+                      component, decode_cell, face_context, face_value, shift)
+
+UPWIND = ADVECTION_SCHEMES["upwind"]
 
 
 @physics
@@ -37,10 +43,34 @@ def predicted_velocity(eps_new, u_old, dt, explicit, beta_over_rho):
 
 
 @physics
-def projection_coefficient(open_frac, eps_new, dt, beta_over_rho):
-    """K = φ ε'² / (ε' + Δt β/ρ): pressure-equation coefficient at a face (reduces to
-    φ ε_g without drag, DESIGN.md §3)."""
-    return open_frac * eps_new * eps_new / (eps_new + dt * beta_over_rho)
+def projection_coefficient(open_frac, eps_new, dt, beta_over_rho, eps_pressure):
+    """K = φ ε' ε_p / (ε' + Δt β/ρ): pressure-equation coefficient at a face, ε_p the
+    fraction multiplying ∇p in the face's momentum equation (= ε' except at a jump of
+    ε, :func:`jump_pressure_fraction`; K = φ ε_g without drag, DESIGN.md §3)."""
+    return open_frac * eps_new * eps_pressure / (eps_new + dt * beta_over_rho)
+
+
+@physics
+def jump_pressure_fraction(b_P, b_E, eps_P, eps_E, eps_mean):
+    """ε_p of a face between cells P and E whose gas fractions differ [-].
+
+    The face's control volume is half of P and half of E.  In a drag-dominated bed each
+    half carries the superficial flux U of the face with its own resistance:
+    ε_c ∇p_c = -β_c U/ε_c, so ∇p_c ∝ β_c/ε_c² and the pressure force on the gas of
+    the face volume, Σ_c w_c ε_c ∇p_c, equals ε_p Δp/h with
+
+        ε_p = Σ_c w_c β_c/ε_c / Σ_c w_c β_c/ε_c²,      b_c = w_c β_c   [kg/m³/s].
+
+    With the face drag β_f = ε_f Σ_c w_c β_c/ε_c (ε_f = (ε_P + ε_E)/2, its flux
+    U = ε_f u_f) the steady face equation then gives Δp/h = -Σ_c w_c β_c U/ε_c², the
+    two half cells' Ergun drops in series (the series-resistance / harmonic-conductance
+    interface rule of Patankar 1980, Numerical Heat Transfer and Fluid Flow, §4.2-4),
+    where the arithmetic means of ε and β lost a large part of it at a bed's ends.
+    Without drag on either side: the arithmetic mean ``eps_mean``."""
+    den = b_P / (eps_P * eps_P) + b_E / (eps_E * eps_E)
+    if den > 0.0:
+        return (b_P / eps_P + b_E / eps_E) / den
+    return eps_mean
 
 
 @physics
@@ -56,75 +86,54 @@ def _closed_behind(i, j, k, d, s, flags, nx, ny, nz, px, py, pz):
     return flags[cell_flat(a, b, c, ny, nz)] != FLUID
 
 
-@kernel
-def momentum_predictor(t, vel, vel_star, hist, G, pressure, eps_old, eps_new, open_frac,
-                       beta, source, jet_momentum, mass_source, nu_eff, flags, face_bc,
-                       dims, h, dt, inv_rho, gx, gy, gz, c_new, c_old, scheme):
-    """u* and the level-0 pressure conductance G of face t (all three components).
+@physics
+def _drag_share(i, j, k, d, s, flags, nx, ny, nz, px, py, pz):
+    """Share of cell (i,j,k)'s particle drag (β, β v_p) that goes to its face on side
+    ``-s`` along ``d``: 1/2, or 1 where its face on side ``s`` is a wall or a solid
+    face (no momentum equation there; the solid takes no gas momentum).  Behind an
+    inlet or an outlet the other half belongs to the boundary: the pressure there is
+    the boundary's (bed_pressure_drop extrapolates half a cell to it), so charging it
+    to the inner face would count the boundary half cell twice (+0.75 cell of a bed
+    resting on the distributor)."""
+    a, b, c = shift(i, j, k, d, s, nx, ny, nz, px, py, pz)
+    kind = flags[cell_flat(a, b, c, ny, nz)]
+    if kind == FLUID or kind == INLET or kind == OUTLET:
+        return 0.5
+    return 1.0
 
-    ``face_bc`` (face layout) holds the superficial inlet velocity on inlet faces and,
-    on the ghost cells of walls, the wall velocity components (disjoint entries)."""
-    nx, ny, nz, px, py, pz, N, c, i, j, k, n_c, per_c, ic, P, f = face_context(t, dims)
-    if per_c != 0 and ic == 0:
-        return
-    ie, je, ke = shift(i, j, k, c, 1, nx, ny, nz, px, py, pz)
-    E = cell_flat(ie, je, ke, ny, nz)
-    h_c = h[c]
-    area = h[0] * h[1] * h[2] / h_c
-    # ---- domain-boundary normal faces
-    if per_c == 0 and (ic == 0 or ic == n_c):
-        hist[f] = 0.0
-        if ic == 0:
-            ghost = P
-            inner = E
-        else:
-            ghost = E
-            inner = P
-        if flags[inner] != FLUID:
-            vel_star[f] = 0.0
-            G[f] = 0.0
-            return
-        kind = flags[ghost]
-        e_in = eps_new[inner]
-        if kind == INLET:
-            vel_star[f] = face_bc[f] / (open_frac[inner] * e_in)
-            G[f] = 0.0
-        elif kind == OUTLET:
-            vel_star[f] = vel[f]
-            G[f] = 2.0 * projection_coefficient(
-                open_frac[inner], e_in, dt, (beta[inner] + mass_source[inner]) * inv_rho) * area / h_c
-        else:
-            vel_star[f] = 0.0
-            G[f] = 0.0
-        return
-    if flags[P] != FLUID or flags[E] != FLUID:
-        vel_star[f] = 0.0
-        G[f] = 0.0
-        hist[f] = 0.0
-        return
-    # ---- interior face
-    u0 = vel[f]
+
+@physics
+def face_transport(vel, w, i, j, k, c, ie, je, ke, P, E, f, N, n_c, per_c, ic, nx, ny, nz,
+                   px, py, pz, h, eps_old, nu_eff, flags, face_bc, scheme):
+    """(adv, diff, dg) of interior face f of component c: the advective-form advection
+    Σ m (q - u) / h and the diffusion ∇·(ε ν ∇u) [m/s²·ε] of the face values ``w`` with
+    the mass fluxes m of the velocity ``vel`` (w = vel: the explicit operator), and dg
+    = ∂(diff - adv)/∂w_f of the *upwind* operator (<= 0; the Jacobi diagonal of the
+    semi-implicit step)."""
+    v0 = vel[f]
+    u0 = w[f]
     adv = 0.0
     diff = 0.0
+    dg = 0.0
     for d in range(3):
         h_d = h[d]
         if d == c:
             a, b, e = shift(i, j, k, c, -1, nx, ny, nz, px, py, pz)
             Wc = cell_flat(a, b, e, ny, nz)
-            um1 = vel[c * N + Wc]
-            up1 = vel[c * N + E]
+            um1 = w[c * N + Wc]
+            up1 = w[c * N + E]
             if per_c != 0 or ic - 2 >= 0:
                 a, b, e = shift(i, j, k, c, -2, nx, ny, nz, px, py, pz)
-                um2 = vel[c * N + cell_flat(a, b, e, ny, nz)]
+                um2 = w[c * N + cell_flat(a, b, e, ny, nz)]
             else:
                 um2 = um1
             if per_c != 0 or ic + 2 <= n_c:
                 a, b, e = shift(i, j, k, c, 2, nx, ny, nz, px, py, pz)
-                up2 = vel[c * N + cell_flat(a, b, e, ny, nz)]
+                up2 = w[c * N + cell_flat(a, b, e, ny, nz)]
             else:
                 up2 = up1
-            m_p = eps_old[E] * 0.5 * (u0 + up1)
-            m_m = eps_old[P] * 0.5 * (um1 + u0)
+            m_p = eps_old[E] * 0.5 * (v0 + vel[c * N + E])
+            m_m = eps_old[P] * 0.5 * (vel[c * N + Wc] + v0)
             if m_p >= 0.0:
                 q_p = face_value(um1, u0, up1, scheme)
             else:
@@ -136,6 +145,8 @@ def momentum_predictor(t, vel, vel_star, hist, G, pressure, eps_old, eps_new, op
             adv += (m_p * (q_p - u0) - m_m * (q_m - u0)) / h_d
             diff += (eps_old[E] * nu_eff[E] * (up1 - u0)
                      - eps_old[P] * nu_eff[P] * (u0 - um1)) / (h_d * h_d)
+            dg += (min(m_p, 0.0) - max(m_m, 0.0)) / h_d - (eps_old[E] * nu_eff[E]
+                                                         + eps_old[P] * nu_eff[P]) / (h_d * h_d)
             continue
         n_d = axis_size(d, nx, ny, nz)
         per_d = axis_flag(d, px, py, pz)
@@ -174,7 +185,7 @@ def momentum_predictor(t, vel, vel_star, hist, G, pressure, eps_old, eps_new, op
                 up1 = 2.0 * wall - u0
                 q_p = wall
         else:
-            up1 = vel[c * N + Pp]
+            up1 = w[c * N + Pp]
             q_p = 0.0
         # - side
         if minus_ghost:
@@ -186,7 +197,7 @@ def momentum_predictor(t, vel, vel_star, hist, G, pressure, eps_old, eps_new, op
                 um1 = 2.0 * wall - u0
                 q_m = wall
         else:
-            um1 = vel[c * N + Pm]
+            um1 = w[c * N + Pm]
             q_m = 0.0
         if not plus_ghost:
             if m_p >= 0.0:
@@ -194,7 +205,7 @@ def momentum_predictor(t, vel, vel_star, hist, G, pressure, eps_old, eps_new, op
             else:
                 if per_d != 0 or idd + 2 <= n_d:
                     a, b, e = shift(i, j, k, d, 2, nx, ny, nz, px, py, pz)
-                    up2 = vel[c * N + cell_flat(a, b, e, ny, nz)]
+                    up2 = w[c * N + cell_flat(a, b, e, ny, nz)]
                 else:
                     up2 = up1
                 q_p = face_value(up2, up1, u0, scheme)
@@ -202,7 +213,7 @@ def momentum_predictor(t, vel, vel_star, hist, G, pressure, eps_old, eps_new, op
             if m_m >= 0.0:
                 if per_d != 0 or idd - 2 >= 1:
                     a, b, e = shift(i, j, k, d, -2, nx, ny, nz, px, py, pz)
-                    um2 = vel[c * N + cell_flat(a, b, e, ny, nz)]
+                    um2 = w[c * N + cell_flat(a, b, e, ny, nz)]
                 else:
                     um2 = um1
                 q_m = face_value(um2, um1, u0, scheme)
@@ -210,28 +221,147 @@ def momentum_predictor(t, vel, vel_star, hist, G, pressure, eps_old, eps_new, op
                 q_m = face_value(up1, u0, um1, scheme)
         adv += (m_p * (q_p - u0) - m_m * (q_m - u0)) / h_d
         diff += (enu_p * (up1 - u0) - enu_m * (u0 - um1)) / (h_d * h_d)
+        # diagonal of the upwind operator: inflow through a side, twice the
+        # diffusion towards a mirrored wall ghost, nothing towards an outlet ghost
+        if plus_ghost:
+            if not (flags[Pp] == OUTLET and flags[Ep] == OUTLET):
+                dg += min(m_p, 0.0) / h_d - 2.0 * enu_p / (h_d * h_d)
+        else:
+            dg += min(m_p, 0.0) / h_d - enu_p / (h_d * h_d)
+        if minus_ghost:
+            if not (flags[Pm] == OUTLET and flags[Em] == OUTLET):
+                dg += -max(m_m, 0.0) / h_d - 2.0 * enu_m / (h_d * h_d)
+        else:
+            dg += -max(m_m, 0.0) / h_d - enu_m / (h_d * h_d)
+    return adv, diff, dg
+
+
+@kernel
+def momentum_predictor(t, vel, w, vel_star, hist, G, pressure, eps_old, eps_new, open_frac,
+                       beta, source, jet_momentum, mass_source, nu_eff, flags, face_bc,
+                       dims, h, dt, inv_rho, gx, gy, gz, c_new, c_old, scheme, mode):
+    """u* and the level-0 pressure conductance G of face t (all three components).
+
+    ``face_bc`` (face layout) holds the superficial inlet velocity on inlet faces and,
+    on the ghost cells of walls, the wall velocity components (disjoint entries).
+
+    mode 0: explicit advection and diffusion (AB2 / Euler, ``hist`` their last value);
+    ``w`` is not read.  Semi-implicit (backward Euler for advection, diffusion and drag,
+    advection upwind with the mass fluxes of ``vel``, the scheme's correction over
+    upwind deferred, i.e. explicit; Khosla & Rubin 1974), solved by Jacobi sweeps:
+
+        (ε' + Δt β/ρ) u* - Δt L_up(u*) = ε' u + Δt [L_s(u) - L_up(u) + ε_p(g - ∇p/ρ) + s/ρ],
+
+    mode 1: ``hist`` = L_s(u) - L_up(u) and the first sweep from u* = u;
+    mode 2: one sweep from the iterate ``w``:
+    u*_new = (ε' u + Δt [L_up(w) - D w + hist + ...]) / (ε' + Δt β/ρ - Δt D), D the
+    diagonal of L_up (<= 0, so each sweep contracts the error by Δt|D| / (ε' + Δt|D|))."""
+    nx, ny, nz, px, py, pz, N, c, i, j, k, n_c, per_c, ic, P, f = face_context(t, dims)
+    if per_c != 0 and ic == 0:
+        return
+    ie, je, ke = shift(i, j, k, c, 1, nx, ny, nz, px, py, pz)
+    E = cell_flat(ie, je, ke, ny, nz)
+    h_c = h[c]
+    area = h[0] * h[1] * h[2] / h_c
+    # ---- domain-boundary normal faces
+    if per_c == 0 and (ic == 0 or ic == n_c):
+        hist[f] = 0.0
+        if ic == 0:
+            ghost = P
+            inner = E
+        else:
+            ghost = E
+            inner = P
+        if flags[inner] != FLUID:
+            vel_star[f] = 0.0
+            G[f] = 0.0
+            return
+        kind = flags[ghost]
+        e_in = eps_new[inner]
+        if kind == INLET:
+            vel_star[f] = face_bc[f] / (open_frac[inner] * e_in)
+            G[f] = 0.0
+        elif kind == OUTLET:
+            vel_star[f] = vel[f]
+            G[f] = 2.0 * projection_coefficient(
+                open_frac[inner], e_in, dt, (beta[inner] + mass_source[inner]) * inv_rho,
+                e_in) * area / h_c
+        else:
+            vel_star[f] = 0.0
+            G[f] = 0.0
+        return
+    if flags[P] != FLUID or flags[E] != FLUID:
+        vel_star[f] = 0.0
+        G[f] = 0.0
+        hist[f] = 0.0
+        return
+    # ---- interior face
+    u0 = vel[f]
+    adv = 0.0
+    diff = 0.0
+    adv_u = 0.0
+    diff_u = 0.0
+    w_f = u0
+    if mode == 0:
+        adv, diff, dg = face_transport(vel, vel, i, j, k, c, ie, je, ke, P, E, f, N, n_c,
+                                       per_c, ic, nx, ny, nz, px, py, pz, h, eps_old, nu_eff,
+                                       flags, face_bc, scheme)
+    else:
+        if mode == 1:
+            adv, diff, dg = face_transport(vel, vel, i, j, k, c, ie, je, ke, P, E, f, N, n_c,
+                                           per_c, ic, nx, ny, nz, px, py, pz, h, eps_old,
+                                           nu_eff, flags, face_bc, scheme)
+            src = vel
+        else:
+            src = w
+        adv_u, diff_u, dg = face_transport(vel, src, i, j, k, c, ie, je, ke, P, E, f, N, n_c,
+                                           per_c, ic, nx, ny, nz, px, py, pz, h, eps_old,
+                                           nu_eff, flags, face_bc, UPWIND)
+        if mode == 1:
+            hist[f] = (-adv + diff) - (-adv_u + diff_u)
+        w_f = src[f]
     # ---- sources: cell values to the face; a cell whose other face along c is not
     # predicted gives this face its whole source (Σ_faces V s_f = Σ_cells V s)
     w_P = 1.0 if _closed_behind(i, j, k, c, -1, flags, nx, ny, nz, px, py, pz) else 0.5
     w_E = 1.0 if _closed_behind(ie, je, ke, c, 1, flags, nx, ny, nz, px, py, pz) else 0.5
-    beta_f = w_P * beta[P] + w_E * beta[E]
-    s_f = (w_P * (source[c * N + P] + jet_momentum[c * N + P])
-           + w_E * (source[c * N + E] + jet_momentum[c * N + E]))
+    # At a jump of ε (a bed's ends) each half cell keeps its own ε: the drag of half c
+    # acts on the interstitial velocity ε_f u_f/ε_c of the face's flux (the velocity the
+    # coupling hands to that cell's particles, coupling/gas_fields.py), and ∇p carries
+    # the fraction ε_p of the two halves in series (jump_pressure_fraction).  Where
+    # ε_P = ε_E both reduce exactly (bit for bit) to the arithmetic means.
+    d_P = _drag_share(i, j, k, c, -1, flags, nx, ny, nz, px, py, pz)
+    d_E = _drag_share(ie, je, ke, c, 1, flags, nx, ny, nz, px, py, pz)
+    e_P = eps_new[P]
+    e_E = eps_new[E]
+    e_new = 0.5 * (e_P + e_E)
+    b_P = d_P * beta[P]
+    b_E = d_E * beta[E]
+    beta_f = b_P * (e_new / e_P) + b_E * (e_new / e_E)
+    if e_P == e_E:
+        e_p = e_new
+    else:
+        e_p = jump_pressure_fraction(b_P, b_E, e_P, e_E, e_new)
+    s_f = (d_P * source[c * N + P] + w_P * jet_momentum[c * N + P]
+           + d_E * source[c * N + E] + w_E * jet_momentum[c * N + E])
     ms_f = w_P * mass_source[P] + w_E * mass_source[E]
-    e_new = 0.5 * (eps_new[P] + eps_new[E])
     if c == 0:
         g_c = gx
     elif c == 1:
         g_c = gy
     else:
         g_c = gz
-    expl = -adv + diff
-    ab = c_new * expl - c_old * hist[f]
-    hist[f] = expl
-    rhs = ab + e_new * (g_c - (pressure[E] - pressure[P]) * inv_rho / h_c) + s_f * inv_rho
-    vel_star[f] = predicted_velocity(e_new, u0, dt, rhs, (beta_f + ms_f) * inv_rho)
+    bo = (beta_f + ms_f) * inv_rho
+    if mode == 0:
+        expl = -adv + diff
+        ab = c_new * expl - c_old * hist[f]
+        hist[f] = expl
+    else:
+        ab = (-adv_u + diff_u) - dg * w_f + hist[f]
+        bo -= dg
+    rhs = ab + e_p * (g_c - (pressure[E] - pressure[P]) * inv_rho / h_c) + s_f * inv_rho
+    vel_star[f] = predicted_velocity(e_new, u0, dt, rhs, bo)
     phi_f = min(open_frac[P], open_frac[E])
-    G[f] = projection_coefficient(phi_f, e_new, dt, (beta_f + ms_f) * inv_rho) * area / h_c
+    G[f] = projection_coefficient(phi_f, e_new, dt, (beta_f + ms_f) * inv_rho, e_p) * area / h_c
 
 
 @physics

@@ -12,8 +12,12 @@ Scheme of one coupling interval, starting at DEM step k (particles at t_k, gas a
    steps k+1 .. k+n see F = beta_i (u_g - v) (implicit in the kicks, dem/integrator.py)
    and -V_p grad p (in ``f_ext``, buoyancy included).
 
-n is ``coupling.substeps``, reduced when the gas CFL limit (``GasSolver.stable_dt``) is
-shorter than n dt_DEM.  Everything the next interval needs is in the particle state
+n is ``coupling.substeps``, reduced when the gas time step (``GasSolver.stable_dt``) is
+shorter than n dt_DEM: with the explicit gas schemes that is the CFL bound of the
+fastest cell (``numerics.cfl``, the nozzle jets); with ``time_scheme = "semi_implicit"``
+it is an accuracy bound, the Courant number ``numerics.implicit_cfl`` (default 2:
+tests/test_semi_implicit.py measures the resulting error against the explicit step on
+a nozzle jet), so n = min(substeps, floor(C_impl h / (|u|_max dt_DEM))).  Everything the next interval needs is in the particle state
 (beta, u_gas, f_ext) and the gas state, so a checkpoint at any step restarts exactly.
 """
 from __future__ import annotations
@@ -70,6 +74,7 @@ class CFDDEMCoupler:
         self._open = xp.asarray(phi > 0.0)
         self.rho_g = float(gas.model.gas.density)
         self.mu_g = float(gas.model.gas.viscosity)
+        self._rho_gravity = tuple(self.rho_g * float(v) for v in gas.model.gravity)
         state.add_gas_arrays()
         self.eps_p = xp.ones(state.n)
         self.next_gas_step = 0
@@ -101,8 +106,11 @@ class CFDDEMCoupler:
         eps = g.grid.interior(g.eps_new if g._eps_pending else g.eps_old).reshape(-1)
         if self._cell_fields is None or self._cell_fields[0] != g.step_count:
             # the gas changes only in its steps: compute once per gas step, reuse until the next
-            self._cell_fields = (g.step_count, self.fields.velocity(g.vel),
-                                 self.fields.pressure_gradient(g.pressure))
+            # the gas fraction and beta of the step that made vel and pressure
+            eps_step = g.grid.interior(g.eps_old)
+            self._cell_fields = (g.step_count, self.fields.velocity(g.vel, eps_step),
+                                 self.fields.pressure_gradient(g.pressure, eps_step, g.beta,
+                                                               self._rho_gravity))
         _, u, gp = self._cell_fields
         self._u_cell = u
         gas_to_particle_body(self.be, st.n, cell=self.vf.cell, weight=self.vf.weight,
