@@ -78,7 +78,7 @@ def test_vdw_potential_is_the_force_integral():
 
 
 def test_registry_declares_range_and_history():
-    assert COHESION_MODELS == {"none": C_NONE, "van_der_waals": C_VDW}
+    assert COHESION_MODELS == {"none": C_NONE, "van_der_waals": C_VDW, "liquid_bridge": 2}
     assert model_id("cohesion", "van_der_waals") == C_VDW
     mats = [Material("a", 2500.0, 1e7, 0.3), Material("b", 2500.0, 1e7, 0.3)]
     pp = pair_table(mats, {(0, 0): Interaction(0.5, 0.3, hamaker=A_003, cutoff_gap=3e-9),
@@ -245,12 +245,12 @@ def test_case_cohesion_settings_are_checked():
     path = Path(__file__).resolve().parents[1] / "src/granulab/cases/bottom_spray/bottom_spray_small_cohesive.toml"
     case = load_case(path)
     assert check_contact_models(case)[-1] == C_VDW
-    case.dem.cohesion = "liquid_bridge"
+    case.dem.cohesion = "capillary"
     with pytest.raises(CaseError) as ei:
         check_contact_models(case)
     msg = str(ei.value)
     assert "bottom_spray_small_cohesive.toml" in msg and "dem.cohesion" in msg
-    assert "'liquid_bridge'" in msg and "allowed: none, van_der_waals" in msg
+    assert "'capillary'" in msg and "allowed: liquid_bridge, none, van_der_waals" in msg
     with pytest.raises(ValidationError, match="cutoff_gap = 4e-10 m must exceed min_separation"):
         InteractionSpec(materials=["a", "a"], restitution=0.5, friction=0.3, hamaker=1e-19,
                         cutoff_gap=4e-10)

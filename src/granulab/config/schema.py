@@ -15,6 +15,7 @@ from .base import Positive, Strict, Vec3
 from .gas_schema import CouplingSection, GasSection
 from .loader import dump_model, load_model, model_from_dict
 from .spray_schema import AnalysisSection, SpraySection
+from .wet_schema import WetSection
 
 
 class CaseInfo(Strict):
@@ -52,7 +53,9 @@ class DEMSettings(Strict):
     tangential: str = Field("mindlin", description="tangential model: none | mindlin | linear")
     rolling: str = Field("constant_torque", description="rolling model: none | constant_torque | epsd")
     cohesion: str = Field("none", description="cohesion model: none | van_der_waals "
-                                                "(003 eq (28); parameters per [[interactions]])")
+                                                "(003 eq (28)) | liquid_bridge (001 eqs (15)-(25): capillary "
+                                                "and viscous forces of bridges from the particles' liquid); "
+                                                "parameters per [[interactions]]")
     skin: float | None = Field(None, gt=0, description="neighbour-list skin [m]; default 0.1 x smallest diameter")
     resort_every: int = Field(10, ge=0, description="re-sort particles by cell every N rebuilds (0 = never)")
 
@@ -79,6 +82,30 @@ class InteractionSpec(Strict):
                                   "the force is capped at its value there (touching pairs); 0.4 nm usual (Israelachvili)")
     cutoff_gap: float = Field(4.0e-9, gt=0.0, description="van der Waals cut-off gap s_cut [m]: no force beyond; "
                               "> min_separation (default 10 s_min: the force is down to 1 %)")
+    surface_tension: float = Field(0.0728, ge=0.0, description="liquid bridge: surface tension gamma [N/m] "
+                                   "(001 eqs (15)-(16); water 0.0728, 001 table 3)")
+    contact_angle: float = Field(0.0, ge=0.0, lt=90.0, description="liquid bridge: contact angle theta [deg] "
+                                 "(001 table 2: 25 particle-particle, 45 particle-wall)")
+    liquid_viscosity: float = Field(1.0e-3, ge=0.0, description="liquid bridge: dynamic viscosity eta [Pa s] "
+                                    "(001 eqs (24)-(25))")
+    liquid_density: float = Field(1000.0, gt=0.0, description="liquid bridge: liquid density [kg/m^3]")
+    roughness: float = Field(2.5e-6, gt=0.0, description="liquid bridge: surface roughness h_a [m]; the "
+                             "separation in the forces is at least 2 h_a (000 viscous-force slide)")
+    rupture_constant_pp: float = Field(6.266, ge=0.0, description="liquid bridge: C_pp [s/m] of the "
+                                       "particle-particle rupture length, 001 eq (23)")
+    rupture_constant_pw: float = Field(4.424, ge=0.0, description="liquid bridge: C_pw [s/m] of the "
+                                       "particle-wall rupture length, 001 eq (22)")
+    wall_film_thickness: float = Field(0.0, ge=0.0, description="liquid bridge: liquid film on the wall h_wall "
+                                       "[m] (001 eq (20)), a fixed film: what it gives and takes is booked in "
+                                       "the liquid ledger; particle-wall pairs only")
+    max_bridge_length: float = Field(1.0e-3, gt=0.0, description="liquid bridge: largest bridge length [m], "
+                                     "the interaction range; a bridge reaching it ruptures (counted as capped)")
+    restitution_partly_wet: float = Field(0.0, ge=0.0, le=1.0, description="wet restitution e2 [-] of a "
+                                          "dry-wet contact point (000: e = e1 (1-phi)^2 + 2 e2 phi (1-phi) + "
+                                          "e3 phi^2, e1 = restitution); 0 = (e1 + e3) / 2")
+    restitution_wet: float = Field(0.0, ge=0.0, le=1.0, description="wet restitution e3 [-] of a wet-wet "
+                                   "contact point (000); > 0 switches e(phi) on for the pair (linear normal "
+                                   "model), phi the wetted surface fraction; 0 = off")
 
     @model_validator(mode="after")
     def _gaps(self):
@@ -355,6 +382,8 @@ class Case(Strict):
         None, description="a parametrised granulator whose walls, gas boundaries and regions join the case's")
     spray: SpraySection | None = Field(None, description="spray zone, nozzles and liquid deposition (omit: no spray)")
     analysis: AnalysisSection = Field(default_factory=AnalysisSection, description="online analytics: compartments, sampling")
+    wet: WetSection | None = Field(None, description="liquid on the particles for wet contacts (liquid "
+                                   "bridges: [dem] cohesion = \"liquid_bridge\"; wet restitution)")
 
     # set by the loader: where relative paths are resolved and errors are reported
     source: str | None = Field(None, exclude=True, description="file the case was read from")

@@ -14,11 +14,11 @@ import numpy as np
 
 from ..backend import Backend
 from ..config.schema import Case, RegionSpec, SizeSpec
-from ..errors import CaseError, check_name
+from ..errors import CaseError, check_name, invalid_key
 from ..geometry import primitives as prim
 from ..geometry import regions as reg
 from .contact.cohesion import interaction_range
-from .contact.registry import C_NONE, PAIR_PARAMS, SLOT_ORDER, SLOTS
+from .contact.registry import C_NONE, N_LINEAR, PAIR_PARAMS, SLOT_ORDER, SLOTS
 from .distributions import DistributionError, make_distribution
 from .insertion import InsertionError, lattice_fill, random_pack
 from .materials import Interaction, Material, pair_table
@@ -192,6 +192,12 @@ def build_dem(case: Case, backend: Backend) -> tuple[DEMModel, ParticleState, np
         inter[(a, b)] = Interaction(**{k: getattr(it, k) for k in (*Interaction.BASE, *PAIR_PARAMS)})
     pp = pair_table(mats, inter)
     d = case.dem
+    for k, it in enumerate(case.interactions):
+        if it.restitution_wet > 0 and models[0] != N_LINEAR:
+            raise invalid_key(file, f"interactions[{k}].restitution_wet",
+                              "the wet restitution e(phi) needs [dem] normal = \"linear\" (its "
+                              "dashpot from e is exact there; the Hertz damping alpha(e) is a "
+                              "calibration the kernels do not hold)", it.restitution_wet)
     if cohesion == C_NONE and any(it.hamaker > 0 for it in case.interactions):
         log.warning("%s: interactions set a Hamaker constant but [dem] cohesion = \"none\": "
                     "no cohesion is computed", file or "case")

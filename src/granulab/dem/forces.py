@@ -26,8 +26,12 @@ import math
 from ..backend import kernel, physics
 from ..geometry.wall_distance import closest_point_triangle, wall_contact
 from .contact.cohesion import cohesion_force
-from .contact.registry import R_EPSD
+from .contact.liquid_bridge import LB_WIDTH
+from .contact.registry import C_LB, R_EPSD
 from .contact.response import contact_response
+from .contact_point import (add_contact, cross, pair_bridge, pair_relative_velocity,  # noqa: F401
+                            slot_contact_response, wall_relative_velocity, wall_wet_fraction)
+from .wet_walls import mesh_bridge_release, wall_bridge_contact
 from .mesh_walls import MESH_TYPE
 from .neighbors import (TOUCH_APART, TOUCH_COHESIVE, TOUCH_CONTACT, TOUCH_NEW, cell_coords,
                         owner_of_slot)
@@ -68,80 +72,12 @@ def impact_speed_bin(v_n):
     return min(b, COLL_BINS - 1)
 
 
-@physics
-def cross(ax, ay, az, bx, by, bz):
-    """a x b."""
-    return ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx
-
-
-@physics
-def add_contact(fx, fy, fz, tx, ty, tz, Fn, nx, ny, nz, ftx, fty, ftz, mrx, mry, mrz, ri):
-    """Accumulate one contact on particle i: force Fn n + F_t, torque of F_t at the
-    contact point -R_i n plus the rolling torque."""
-    qx, qy, qz = cross(-ri * nx, -ri * ny, -ri * nz, ftx, fty, ftz)
-    return (fx + Fn * nx + ftx, fy + Fn * ny + fty, fz + Fn * nz + ftz,
-            tx + qx + mrx, ty + qy + mry, tz + qz + mrz)
-
-
-@physics
-def wall_relative_velocity(wall_kin, wi, px, py, pz, v, w, i, ri, nx, ny, nz):
-    """Velocity of particle i's contact point relative to wall wi's surface at p, and the
-    wall's angular velocity.  Wall surface: v_w + w_w x (p - axis point); particle
-    contact point: v_i - R_i w_i x n (n from the wall into the particle)."""
-    wwx = wall_kin[wi, 3]
-    wwy = wall_kin[wi, 4]
-    wwz = wall_kin[wi, 5]
-    ux, uy, uz = cross(wwx, wwy, wwz, px - wall_kin[wi, 6], py - wall_kin[wi, 7], pz - wall_kin[wi, 8])
-    cx, cy, cz = cross(w[i, 0], w[i, 1], w[i, 2], nx, ny, nz)
-    return (v[i, 0] - ri * cx - (wall_kin[wi, 0] + ux), v[i, 1] - ri * cy - (wall_kin[wi, 1] + uy),
-            v[i, 2] - ri * cz - (wall_kin[wi, 2] + uz), wwx, wwy, wwz)
-
-
-@physics(inline=True)  # takes the history array: IR-inlined, else a real call per contact
-def slot_contact_response(normal_id, tang_id, roll_id, coh_id, pp, mi, mj, delta, nx, ny, nz,
-                          vrx, vry, vrz, wrx, wry, wrz, R_star, m_star, I_star, hist_s, i, q,
-                          dt):
-    """:func:`contact_response` of a wall or mesh contact whose springs live in history
-    slot q of particle i, hist_s (N, S, H): loaded before, stored after; q < 0 (no free
-    slot) computes with zero springs and stores nothing.
-
-    Returns (Fn, Ftx, Fty, Ftz, Mrx, Mry, Mrz, |F_t|) as :func:`contact_response`.
-    """
-    s0 = 0.0
-    s1 = 0.0
-    s2 = 0.0
-    r0 = 0.0
-    r1 = 0.0
-    r2 = 0.0
-    epsd = roll_id == R_EPSD  # its spring torque in columns 3..5 (registry.HISTORY)
-    if q >= 0:
-        s0 = hist_s[i, q, 0]
-        s1 = hist_s[i, q, 1]
-        s2 = hist_s[i, q, 2]
-        if epsd:
-            r0 = hist_s[i, q, 3]
-            r1 = hist_s[i, q, 4]
-            r2 = hist_s[i, q, 5]
-    Fn, ftx, fty, ftz, mrx, mry, mrz, s0, s1, s2, r0, r1, r2, ft = contact_response(
-        normal_id, tang_id, roll_id, coh_id, pp, mi, mj, delta, nx, ny, nz, vrx, vry, vrz,
-        wrx, wry, wrz, R_star, m_star, I_star, s0, s1, s2, r0, r1, r2, dt)
-    if q >= 0:
-        hist_s[i, q, 0] = s0
-        hist_s[i, q, 1] = s1
-        hist_s[i, q, 2] = s2
-        if epsd:
-            hist_s[i, q, 3] = r0
-            hist_s[i, q, 4] = r1
-            hist_s[i, q, 5] = r2
-    return Fn, ftx, fty, ftz, mrx, mry, mrz, ft
-
-
 @kernel
 def dem_force_body(i, x, v, w, radius, mass, inertia, mat, force, torque, f_ext,
                    nbr_start, nbr_j, hist, touch, share, coll, pp, models, dt, gravity,
                    wall_type, wall_params, wall_kin, wall_mat, hist_w, slot_wall, wall_tally,
                    tri, tri_wall, m_lo, m_inv_cell, m_dims, m_cell_start, m_tri_index,
-                   slot_tri, hist_m, wall_near, reach):
+                   slot_tri, hist_m, wall_near, reach, liquid, wet, wetfrac):
     """Pass 1: owned pairs, walls, meshes, gravity and external forces on particle i.
 
     Shapes: x, v, w, force, torque, f_ext (N, 3) or (0, 3) (no external force); radius, mass, inertia (N,); mat (N,)
@@ -156,13 +92,24 @@ def dem_force_body(i, x, v, w, radius, mass, inertia, mat, force, torque, f_ext,
     m_lo (3,), m_inv_cell, m_dims (3,) int64, m_cell_start, m_tri_index (CSR);
     slot_tri (N, S) int32 (-1 = free), hist_m (N, S, H) (see :mod:`.mesh_walls`);
     wall_near (N,) int64: bit wi set = wall wi may touch (see :func:`wall_near_body`);
-    reach [m]: the interaction range (gap) of the cohesion model, 0.0 for dry contact.
+    reach [m]: the interaction range (gap) of the cohesion model, 0.0 for dry contact;
+    liquid (N,) film liquid [kg] and wet (N, WET_WIDTH) tallies: read and written with the
+    liquid-bridge cohesion model only (:mod:`.bridges`; (0,) and (0, W) otherwise);
+    wetfrac (N,) wetted surface fraction [-] for the wet restitution of pairs that use it
+    ((0,): none).
     """
     normal_id = models[M_NORMAL]
     tang_id = models[M_TANGENTIAL]
     roll_id = models[M_ROLLING]
     coh_id = models[M_COHESION]
     epsd = roll_id == R_EPSD  # its spring torque in columns 3..5 (registry.HISTORY)
+    lb = coh_id == C_LB  # liquid bridges: their block is the last LB_WIDTH columns
+    n_spring = hist.shape[1]
+    if lb:
+        n_spring = hist.shape[1] - LB_WIDTH
+    phi_i = -1.0  # no wetted fractions: the dry dashpot
+    if wetfrac.shape[0] > 0:
+        phi_i = wetfrac[i]
     xi = x[i, 0]
     yi = x[i, 1]
     zi = x[i, 2]
@@ -199,10 +146,18 @@ def dem_force_body(i, x, v, w, radius, mass, inertia, mat, force, torque, f_ext,
         rj = radius[j]
         rs = ri + rj
         rc = rs + reach  # == rs for dry contact (reach 0.0): the same comparison
+        fbn = 0.0
+        fbx = 0.0
+        fby = 0.0
+        fbz = 0.0
+        if lb:  # the bridge first: it may rupture beyond the range
+            fbn, fbx, fby, fbz = pair_bridge(i, j, k, x, v, w, radius, mat, liquid, wet, hist,
+                                             n_spring, pp, xi, yi, zi, ri, mi, vix, viy, viz,
+                                             wix, wiy, wiz, dt)
         if d2 >= rc * rc:
             if touch[k] != TOUCH_APART:
                 touch[k] = TOUCH_APART
-                for h in range(hist.shape[1]):
+                for h in range(n_spring):
                     hist[k, h] = 0.0
             continue
         d = math.sqrt(d2)
@@ -214,9 +169,29 @@ def dem_force_body(i, x, v, w, radius, mass, inertia, mat, force, torque, f_ext,
         if d2 >= rs * rs:  # inside the cohesion range, not touching (never when dry)
             if touch[k] != TOUCH_COHESIVE:
                 touch[k] = TOUCH_COHESIVE
-                for h in range(hist.shape[1]):
+                for h in range(n_spring):
                     hist[k, h] = 0.0
             fa = cohesion_force(coh_id, pp, mi, mat[j], -delta, ri * rj / rs)
+            if lb:  # the bridge's forces: normal along n, tangential at the contact point
+                fa = -fbn
+                qx, qy, qz = cross(-ri * nx, -ri * ny, -ri * nz, fbx, fby, fbz)
+                tx += qx
+                ty += qy
+                tz += qz
+                fx += fbx
+                fy += fby
+                fz += fbz
+                px, py, pz = cross(rj * nx, rj * ny, rj * nz, -fbx, -fby, -fbz)
+                share[k, 0] = fa * nx - fbx
+                share[k, 1] = fa * ny - fby
+                share[k, 2] = fa * nz - fbz
+                share[k, 3] = px
+                share[k, 4] = py
+                share[k, 5] = pz
+                fx -= fa * nx
+                fy -= fa * ny
+                fz -= fa * nz
+                continue
             fx -= fa * nx
             fy -= fa * ny
             fz -= fa * nz
@@ -231,13 +206,8 @@ def dem_force_body(i, x, v, w, radius, mass, inertia, mat, force, torque, f_ext,
         wjx = w[j, 0]
         wjy = w[j, 1]
         wjz = w[j, 2]
-        ax = ri * wix + rj * wjx
-        ay = ri * wiy + rj * wjy
-        az = ri * wiz + rj * wjz
-        cx, cy, cz = cross(ax, ay, az, nx, ny, nz)
-        vrx = (vix - v[j, 0]) - cx
-        vry = (viy - v[j, 1]) - cy
-        vrz = (viz - v[j, 2]) - cz
+        vrx, vry, vrz = pair_relative_velocity(v, w, j, ri, rj, vix, viy, viz, wix, wiy, wiz,
+                                               nx, ny, nz)
         m_j = mass[j]
         I_j = inertia[j]
         R_star = ri * rj / rs
@@ -261,7 +231,13 @@ def dem_force_body(i, x, v, w, radius, mass, inertia, mat, force, torque, f_ext,
         Fn, ftx, fty, ftz, mrx, mry, mrz, s0, s1, s2, r0, r1, r2, ft = contact_response(
             normal_id, tang_id, roll_id, coh_id, pp, mi, mat[j], delta, nx, ny, nz,
             vrx, vry, vrz, wix - wjx, wiy - wjy, wiz - wjz,
-            R_star, m_star, I_star, hist[k, 0], hist[k, 1], hist[k, 2], r0, r1, r2, dt)
+            R_star, m_star, I_star, hist[k, 0], hist[k, 1], hist[k, 2], r0, r1, r2, dt, phi_i,
+            wetfrac[j] if phi_i >= 0.0 else -1.0)
+        if lb:  # the bridge acts in contact too (h = 2 h_a there)
+            Fn += fbn
+            ftx += fbx
+            fty += fby
+            ftz += fbz
         hist[k, 0] = s0
         hist[k, 1] = s1
         hist[k, 2] = s2
@@ -294,12 +270,46 @@ def dem_force_body(i, x, v, w, radius, mass, inertia, mat, force, torque, f_ext,
             wall_tally[i, wi, WT_TFORCE] = 0.0
             continue
         if wi < 63 and ((near >> wi) & 1) == 0:
-            continue
+            held = False  # a wet slot is evaluated until its bridge has ruptured
+            if lb:
+                for qs in range(n_ws):
+                    if slot_wall[i, qs] == wi:
+                        held = True
+            if not held:
+                continue
         delta, nx, ny, nz, px, py, pz = wall_contact(wall_type[wi], wall_params, wi, xi, yi, zi, ri)
         q = -1  # this wall's history slot
         for qs in range(n_ws):
             if slot_wall[i, qs] == wi:
                 q = qs
+        if lb:  # wet: the slot is held while the wall is in range or bridged
+            if q < 0 and delta > -reach:
+                for qs in range(n_ws):
+                    if q < 0 and slot_wall[i, qs] < 0:
+                        q = qs
+                if q >= 0:
+                    slot_wall[i, q] = wi
+                    for h in range(hist_w.shape[2]):
+                        hist_w[i, q, h] = 0.0
+            if q >= 0:
+                vrx, vry, vrz, wwx, wwy, wwz = wall_relative_velocity(wall_kin, wi, px, py, pz, v,
+                                                                      w, i, ri, nx, ny, nz)
+                Fn, ftx, fty, ftz, mrx, mry, mrz, ft, imp, v_imp, release = wall_bridge_contact(
+                    i, q, hist_w, n_spring, delta, nx, ny, nz, vrx, vry, vrz, wix - wwx,
+                    wiy - wwy, wiz - wwz, ri, m_i, I_i, mi, wall_mat[wi], pp, normal_id,
+                    tang_id, roll_id, liquid, wet, dt, phi_i)
+                if imp == 1:
+                    wall_tally[i, wi, WT_IMPACTS] += 1.0
+                    wall_tally[i, wi, WT_IMPACT_SPEED] += v_imp
+                wall_tally[i, wi, WT_FORCE] = Fn
+                wall_tally[i, wi, WT_TFORCE] = ft
+                fx, fy, fz, tx, ty, tz = add_contact(fx, fy, fz, tx, ty, tz, Fn, nx, ny, nz,
+                                                     ftx, fty, ftz, mrx, mry, mrz, ri)
+                if release == 1:
+                    slot_wall[i, q] = -1
+                    for h in range(hist_w.shape[2]):
+                        hist_w[i, q, h] = 0.0
+                continue
         if delta <= 0.0:
             if q >= 0:
                 slot_wall[i, q] = -1
@@ -325,7 +335,8 @@ def dem_force_body(i, x, v, w, radius, mass, inertia, mat, force, torque, f_ext,
                 wall_tally[i, wi, WT_IMPACT_SPEED] += max(-(vrx * nx + vry * ny + vrz * nz), 0.0)
         Fn, ftx, fty, ftz, mrx, mry, mrz, ft = slot_contact_response(
             normal_id, tang_id, roll_id, coh_id, pp, mi, wall_mat[wi], delta, nx, ny, nz,
-            vrx, vry, vrz, wix - wwx, wiy - wwy, wiz - wwz, ri, m_i, I_i, hist_w, i, q, dt)
+            vrx, vry, vrz, wix - wwx, wiy - wwy, wiz - wwz, ri, m_i, I_i, hist_w, i, q, dt, phi_i,
+            wall_wet_fraction(pp, mi, wall_mat[wi]))
         wall_tally[i, wi, WT_FORCE] = Fn
         wall_tally[i, wi, WT_TFORCE] = ft
         fx, fy, fz, tx, ty, tz = add_contact(fx, fy, fz, tx, ty, tz, Fn, nx, ny, nz,
@@ -335,7 +346,8 @@ def dem_force_body(i, x, v, w, radius, mass, inertia, mat, force, torque, f_ext,
         fx, fy, fz, tx, ty, tz = mesh_contacts(
             i, xi, yi, zi, ri, m_i, I_i, mi, v, w, pp, normal_id, tang_id, roll_id, coh_id,
             reach, dt, wall_kin, wall_mat, wall_tally, tri, tri_wall, m_lo, m_inv_cell, m_dims,
-            m_cell_start, m_tri_index, slot_tri, hist_m, fx, fy, fz, tx, ty, tz)
+            m_cell_start, m_tri_index, slot_tri, hist_m, fx, fy, fz, tx, ty, tz, liquid, wet,
+            n_spring, phi_i)
 
     force[i, 0] = fx
     force[i, 1] = fy
@@ -357,9 +369,13 @@ def _on_triangle(qx, qy, qz, tri, t, tol):
 @physics
 def mesh_contacts(i, xi, yi, zi, ri, m_i, I_i, mi, v, w, pp, normal_id, tang_id, roll_id,
                   coh_id, reach, dt, wall_kin, wall_mat, wall_tally, tri, tri_wall, m_lo, m_inv_cell, m_dims,
-                  m_cell_start, m_tri_index, slot_tri, hist_m, fx, fy, fz, tx, ty, tz):
+                  m_cell_start, m_tri_index, slot_tri, hist_m, fx, fy, fz, tx, ty, tz, liquid, wet,
+                  n_spring, phi_i):
     """Add the triangle-mesh contacts of particle i (dedup rule in :mod:`.mesh_walls`);
-    triangles within the cohesion range ``reach`` but not touching attract only."""
+    triangles within the cohesion range ``reach`` but not touching attract only.  With
+    liquid bridges (:mod:`.wet_walls`) a triangle in range holds a slot (its bridge's
+    history, bridge block at column n_spring); liquid, wet as in :func:`dem_force_body`."""
+    lb = coh_id == C_LB
     cx, cy, cz = cell_coords(xi, yi, zi, m_lo, m_inv_cell, m_dims)
     cell = cx + m_dims[0] * (cy + m_dims[1] * cz)
     tol = 1e-9 * ri
@@ -397,6 +413,43 @@ def mesh_contacts(i, xi, yi, zi, ri, m_i, I_i, mi, v, w, pp, normal_id, tang_id,
         nz = (zi - qz) / d
         delta = ri - d
         wi = tri_wall[t]
+        if lb:
+            k = -1
+            for q in range(n_slots):
+                if slot_tri[i, q] == t:
+                    k = q
+                    break
+            if k < 0:
+                for q in range(n_slots):
+                    if slot_tri[i, q] < 0:
+                        k = q
+                        break
+                if k >= 0:
+                    slot_tri[i, k] = t
+                    for h in range(hist_m.shape[2]):
+                        hist_m[i, k, h] = 0.0
+            if k >= 0:
+                seen |= 1 << k
+                vrx, vry, vrz, wwx, wwy, wwz = wall_relative_velocity(wall_kin, wi, qx, qy, qz, v,
+                                                                      w, i, ri, nx, ny, nz)
+                Fn, ftx, fty, ftz, mrx, mry, mrz, ft, imp, v_imp, release = wall_bridge_contact(
+                    i, k, hist_m, n_spring, delta, nx, ny, nz, vrx, vry, vrz, w[i, 0] - wwx,
+                    w[i, 1] - wwy, w[i, 2] - wwz, ri, m_i, I_i, mi, wall_mat[wi], pp, normal_id,
+                    tang_id, roll_id, liquid, wet, dt, phi_i)
+                if imp == 1:
+                    wall_tally[i, wi, WT_IMPACTS] += 1.0
+                    wall_tally[i, wi, WT_IMPACT_SPEED] += v_imp
+                wall_tally[i, wi, WT_FORCE] += Fn
+                wall_tally[i, wi, WT_TFORCE] += ft
+                fx, fy, fz, tx, ty, tz = add_contact(fx, fy, fz, tx, ty, tz, Fn, nx, ny, nz,
+                                                     ftx, fty, ftz, mrx, mry, mrz, ri)
+                if release == 1:
+                    slot_tri[i, k] = -1
+                    for h in range(hist_m.shape[2]):
+                        hist_m[i, k, h] = 0.0
+                continue
+            if delta <= 0.0:  # no free slot: no bridge
+                continue
         if d2 >= ri * ri:  # inside the cohesion range, not touching (never when dry)
             fa = cohesion_force(coh_id, pp, mi, wall_mat[wi], -delta, ri)
             fx -= fa * nx
@@ -429,7 +482,7 @@ def mesh_contacts(i, xi, yi, zi, ri, m_i, I_i, mi, v, w, pp, normal_id, tang_id,
         Fn, ftx, fty, ftz, mrx, mry, mrz, ft = slot_contact_response(
             normal_id, tang_id, roll_id, coh_id, pp, mi, wall_mat[wi], delta, nx, ny, nz,
             vrx, vry, vrz, w[i, 0] - wwx, w[i, 1] - wwy, w[i, 2] - wwz, ri, m_i, I_i, hist_m, i,
-            k, dt)
+            k, dt, phi_i, wall_wet_fraction(pp, mi, wall_mat[wi]))
         wall_tally[i, wi, WT_FORCE] += Fn
         wall_tally[i, wi, WT_TFORCE] += ft
         fx, fy, fz, tx, ty, tz = add_contact(fx, fy, fz, tx, ty, tz, Fn, nx, ny, nz,
@@ -437,8 +490,12 @@ def mesh_contacts(i, xi, yi, zi, ri, m_i, I_i, mi, v, w, pp, normal_id, tang_id,
     for q in range(n_slots):
         if slot_tri[i, q] >= 0 and ((seen >> q) & 1) == 0:
             slot_tri[i, q] = -1
-            for h in range(hist_m.shape[2]):
-                hist_m[i, q, h] = 0.0
+            zero = 1
+            if lb:
+                zero = mesh_bridge_release(hist_m, i, q, n_spring, wet)
+            if zero == 1:
+                for h in range(hist_m.shape[2]):
+                    hist_m[i, q, h] = 0.0
     return fx, fy, fz, tx, ty, tz
 
 

@@ -22,6 +22,12 @@ P_MODEL_BASE = 11
 # a model's new parameter needs no line here
 P_MODEL = {name: P_MODEL_BASE + k for k, name in enumerate(PAIR_PARAMS)}
 P_HAMAKER, P_S_MIN, P_S_CUT = P_MODEL["hamaker"], P_MODEL["min_separation"], P_MODEL["cutoff_gap"]
+P_LB_GAMMA, P_LB_THETA, P_LB_ETA = (P_MODEL["surface_tension"], P_MODEL["contact_angle"],
+                                    P_MODEL["liquid_viscosity"])
+P_LB_RHO, P_LB_HA, P_LB_CPP, P_LB_CPW = (P_MODEL["liquid_density"], P_MODEL["roughness"],
+                                         P_MODEL["rupture_constant_pp"], P_MODEL["rupture_constant_pw"])
+P_LB_HWALL, P_LB_LMAX = P_MODEL["wall_film_thickness"], P_MODEL["max_bridge_length"]
+P_E_PARTLY_WET, P_E_WET = P_MODEL["restitution_partly_wet"], P_MODEL["restitution_wet"]
 PAIR_WIDTH = P_MODEL_BASE + len(PAIR_PARAMS)
 
 

@@ -55,12 +55,14 @@ def cell_key_body(i, x, lo, inv_cell, dims, n, key):
 @kernel
 def neighbor_pass_body(i, x, radius, skin, lo, inv_cell, dims, cell_start, cell_particles,
                        fill, nbr_start, nbr_j, hist, touch, old_start, old_j, old_hist,
-                       old_touch, old_of_new, counts):
+                       old_touch, old_of_new, counts, lb_col):
     """Pass 1 (fill == 0): count i's neighbours j > i.  Pass 2 (fill == 1): write them.
 
     In pass 2 every new slot copies history and touch flag from the old owner's slot of
     the same pair (the owner is the smaller index, old or new), found by a linear search
-    of that particle's short old list.
+    of that particle's short old list.  ``lb_col`` is the first column of the liquid
+    bridge's block (:mod:`.bridges`; -1 without): its columns are not springs, so they are
+    copied unsigned, and the two partners' liquid masses are exchanged when the roles swap.
     """
     xi = x[i, 0]
     yi = x[i, 1]
@@ -105,6 +107,12 @@ def neighbor_pass_body(i, x, radius, skin, lo, inv_cell, dims, cell_start, cell_
                                 if old_j[q] == b:
                                     for h in range(hist.shape[1]):
                                         hist[k, h] = sign * old_hist[q, h]
+                                    if lb_col >= 0:
+                                        for h in range(lb_col, hist.shape[1]):
+                                            hist[k, h] = old_hist[q, h]
+                                        if sign < 0.0:  # m_a (owner's) <-> m_b (partner's)
+                                            hist[k, lb_col + 1] = old_hist[q, lb_col + 2]
+                                            hist[k, lb_col + 2] = old_hist[q, lb_col + 1]
                                     touch[k] = old_touch[q]
                                     break
                             k += 1
@@ -160,6 +168,8 @@ class NeighborList:
         #: interaction range [m] (gap): pairs up to this gap are computed (0.0 when dry)
         self.reach = float(reach)
         self.H = history_width
+        #: first history column of the liquid-bridge block, -1 without (see neighbor_pass_body)
+        self.lb_col = -1
         self.resort_every = int(resort_every)
         self.max_cells_per_particle = max_cells_per_particle
         self.rebuilds = 0
@@ -236,7 +246,7 @@ class NeighborList:
         grid = dict(x=x, radius=radius, skin=self.reach + self.skin, lo=self._lo, inv_cell=self._inv_cell,
                     dims=self._dims, cell_start=cell_start, cell_particles=cell_particles)
         old = dict(old_start=self.start, old_j=self.j, old_hist=self.hist, old_touch=self.touch,
-                   old_of_new=old_of_new, counts=counts)
+                   old_of_new=old_of_new, counts=counts, lb_col=self.lb_col)
         neighbor_pass_body(be, n, **grid, **old, fill=0, nbr_start=self.start, nbr_j=self.j,
                            hist=self.hist, touch=self.touch)
         new_start = xp.zeros(n + 1, dtype=np.int64)

@@ -10,7 +10,9 @@ import numpy as np
 from ..backend import Backend
 from ..errors import SimulationDiverged
 from .contact.cohesion import interaction_range
-from .contact.registry import C_NONE, history_width
+from .bridges import WET_WIDTH, bridge_exchange_body
+from .contact.liquid_bridge import LB_WIDTH
+from .contact.registry import C_LB, C_NONE, history_width
 from .forces import MODELS_WIDTH, dem_force_body, dem_gather_body, wall_near_body
 from .integrator import kick_body, kick_drift_body
 from .materials import Material
@@ -60,10 +62,20 @@ class DEMModel:
         """Interaction range [m]: the largest gap at which a pair is computed (0.0 dry)."""
         return interaction_range(self.cohesion, self.pp)
 
+    @property
+    def wet(self) -> bool:
+        """True with liquid bridges (the cohesion model ``liquid_bridge``)."""
+        return self.cohesion == C_LB
+
     def state(self, backend: Backend, n: int) -> ParticleState:
-        return ParticleState(backend, n, len(self.walls), self.history_width, self.skin,
-                             self.resort_every, mesh=self.meshes is not None and len(self.meshes) > 0,
-                             reach=self.reach)
+        st = ParticleState(backend, n, len(self.walls), self.history_width, self.skin,
+                           self.resort_every, mesh=self.meshes is not None and len(self.meshes) > 0,
+                           reach=self.reach)
+        if self.wet:  # liquid held in bridges and the wet tallies (declared by the wet subsystem)
+            st.add_array("bridge_liquid")
+            st.add_array("wet_tally", (WET_WIDTH,))
+            st.contacts.lb_col = self.history_width - LB_WIDTH
+        return st
 
 
 class DEMSolver:
@@ -83,6 +95,8 @@ class DEMSolver:
         self.forces_ready = False
         #: 1 when a gas acts on the particles (implicit drag in the kicks; coupling sets it)
         self.coupled = 0
+        self.wet = model.wet
+        self._no_wet = (xp.zeros(0), xp.zeros((0, WET_WIDTH)))
 
     def _upload_walls(self, meshes: bool = True) -> None:
         """Copy the wall arrays (and, if ``meshes``, the triangles and their grid) to the
@@ -155,7 +169,12 @@ class DEMSolver:
             wall_near=state.wall_near)
 
     def compute_forces(self, state: ParticleState, dt: float) -> None:
+        """Forces and torques at the current positions: owned pairs, walls, meshes (pass
+        1), the partners' shares (pass 2), and with liquid bridges the film-bridge
+        exchange (:func:`.bridges.bridge_exchange_body`)."""
         nl = state.contacts
+        liquid, wet = (state.liquid, state.wet_tally) if self.wet else self._no_wet
+        wetfrac = getattr(state, "wetted_fraction", self._no_wet[0])
         dem_force_body(self.be, state.n, x=state.x, v=state.v, w=state.w, radius=state.radius,
             mass=state.mass, inertia=state.inertia, mat=state.material, force=state.force,
             torque=state.torque, f_ext=state.f_ext, nbr_start=nl.start, nbr_j=nl.j, hist=nl.hist,
@@ -165,10 +184,16 @@ class DEMSolver:
             slot_wall=state.slot_wall, wall_tally=state.wall_tally, tri=self.tri,
             tri_wall=self.tri_wall, m_lo=self.m_lo, m_inv_cell=self.m_inv_cell, m_dims=self.m_dims,
             m_cell_start=self.m_cell_start, m_tri_index=self.m_tri_index, slot_tri=state.slot_tri,
-            hist_m=state.hist_m, wall_near=state.wall_near, reach=self.reach)
+            hist_m=state.hist_m, wall_near=state.wall_near, reach=self.reach, liquid=liquid,
+            wet=wet, wetfrac=wetfrac)
         dem_gather_body(self.be, state.n, x=state.x, v=state.v, w=state.w, radius=state.radius,
             force=state.force, torque=state.torque, nbr_start=nl.start, in_start=nl.in_start,
             in_k=nl.in_k, touch=nl.touch, share=nl.share, coll=state.coll)
+        if self.wet:
+            bridge_exchange_body(self.be, state.n, liquid=state.liquid,
+                bridge_liquid=state.bridge_liquid, wet=state.wet_tally, nbr_start=nl.start,
+                in_start=nl.in_start, in_k=nl.in_k, hist=nl.hist, hist_w=state.hist_w,
+                hist_m=state.hist_m, c=nl.lb_col)
 
     def initialize(self, state: ParticleState, dt: float) -> None:
         """Forces at the initial positions (needed by the first half kick)."""

@@ -4,7 +4,7 @@
 
 Importing this package registers the built-in subsystems in :data:`SUBSYSTEMS` (run
 order: ``dem``, ``agglomerates``, ``gas``, ``coupling``, ``spray``, ``particle_flow``,
-``probes``, then ``ledgers``).  A new
+``wet``, ``probes``, then ``ledgers``).  A new
 subsystem is a module with a :class:`Subsystem` subclass decorated with
 :func:`register_subsystem` plus its import line below.
 """
@@ -14,6 +14,7 @@ from .base import (HOOKS, LOCATIONS, SUBSYSTEMS, FieldSpec, Outputs, RunContext,
                    SubsystemProtocol, register_subsystem)
 from .build import build_subsystems
 from . import core  # noqa: F401  (registers dem, gas, coupling, spray, particle_flow, probes)
+from . import wet  # noqa: F401,E402  (registers wet, before probes)
 from . import ledgers  # noqa: F401,E402  (registers ledgers, last)
 
 __all__ = ["HOOKS", "LOCATIONS", "SUBSYSTEMS", "FieldSpec", "Outputs", "RunContext", "Subsystem",

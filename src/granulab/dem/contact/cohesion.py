@@ -11,8 +11,8 @@ from __future__ import annotations
 import numpy as np
 
 from ...backend import physics
-from ..materials import P_HAMAKER, P_S_CUT, P_S_MIN
-from .registry import C_VDW
+from ..materials import P_HAMAKER, P_LB_LMAX, P_S_CUT, P_S_MIN
+from .registry import C_LB, C_VDW
 
 
 @physics
@@ -81,8 +81,13 @@ def cohesion_potential(coh_id: int, pp, mi, mj, s, R_star):
 def interaction_range(cohesion_id: int, pp: np.ndarray) -> float:
     """Largest surface gap [m] at which any pair of the table ``pp`` interacts: 0 for
     dry contact (a pair is computed while it overlaps), the largest cut-off gap s_cut for
-    van der Waals.  The neighbour cutoff is r_i + r_j + this range + skin; walls and
-    meshes use the same range."""
+    van der Waals, the largest bridge length ``max_bridge_length`` for the liquid bridge
+    (whose rupture gap 001 eqs (22)-(23) is capped there; its force is not a function of
+    the gap alone and is computed by :mod:`granulab.dem.bridges`, so
+    :func:`cohesion_force` returns 0 for it).  The neighbour cutoff is
+    r_i + r_j + this range + skin; walls and meshes use the same range."""
     if cohesion_id == C_VDW:
         return float(np.max(pp[..., P_S_CUT])) if pp.size else 0.0
+    if cohesion_id == C_LB:
+        return float(np.max(pp[..., P_LB_LMAX])) if pp.size else 0.0
     return 0.0

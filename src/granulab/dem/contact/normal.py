@@ -68,6 +68,24 @@ def linear_normal_force(delta_n, v_n, k_n, eta_n):
 
 
 @physics
+def wet_restitution(e1, e2, e3, phi_i, phi_j):
+    """Restitution of a contact between partners with wetted surface fractions phi_i,
+    phi_j [-] (000 "collision types for different moisture contents"):
+
+        e = e1 (1 - phi)^2 + e2 2 phi (1 - phi) + e3 phi^2
+
+    for phi_i = phi_j = phi: the contact point is dry-dry with probability (1 - phi)^2,
+    dry-wet 2 phi (1 - phi), wet-wet phi^2.  For two different fractions the same
+    probabilities are (1 - phi_i)(1 - phi_j), phi_i (1 - phi_j) + phi_j (1 - phi_i),
+    phi_i phi_j (which reduce to 000's formula when they are equal); a wall has phi_j 0
+    (dry) or 1 (a wetted wall)."""
+    dd = (1.0 - phi_i) * (1.0 - phi_j)
+    dw = phi_i * (1.0 - phi_j) + phi_j * (1.0 - phi_i)
+    ww = phi_i * phi_j
+    return e1 * dd + e2 * dw + e3 * ww
+
+
+@physics
 def linear_damping_coefficient(e, m_star, k):
     """eta = -2 ln(e) sqrt(m* k) / sqrt(pi^2 + ln(e)^2) [kg/s] (003 eqs (19), (26)).
 

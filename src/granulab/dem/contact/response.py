@@ -13,24 +13,36 @@ from __future__ import annotations
 import math
 
 from ...backend import physics
-from ..materials import (P_ALPHA, P_CN_LIN, P_CT_LIN, P_E_STAR, P_G_STAR, P_KN_LIN,
-                         P_KT_LIN, P_MU_R, P_MU_S, P_ROLL_DAMP)
+from ..materials import (P_ALPHA, P_CN_LIN, P_CT_LIN, P_E_N, P_E_PARTLY_WET, P_E_STAR,
+                         P_E_WET, P_G_STAR, P_KN_LIN, P_KT_LIN, P_MU_R, P_MU_S, P_ROLL_DAMP)
 from .cohesion import cohesion_force
 from .normal import (hertz_contact_radius, hertz_normal_force, hertz_tangent_stiffness,
-                     linear_normal_force)
+                     linear_damping_coefficient, linear_normal_force, wet_restitution)
 from .registry import C_NONE, N_HERTZ, R_CDT, R_NONE, T_MINDLIN, T_NONE
 from .rolling import constant_torque_rolling, epsd_rolling, rolling_part
 from .tangential import coulomb_spring_force, mindlin_stiffness
 
 
 @physics(inline=True)
-def normal_force(normal_id, pp, mi, mj, delta, a, v_n, m_star):
+def normal_force(normal_id, pp, mi, mj, delta, a, v_n, m_star, phi_i, phi_j):
     """Normal slot: repulsive normal force [N] (> 0 pushes apart) at overlap delta [m],
-    overlap rate v_n [m/s], Hertz contact radius a [m] (Hertz only)."""
+    overlap rate v_n [m/s], Hertz contact radius a [m] (Hertz only).  With wet
+    restitution on for the pair (``restitution_wet`` > 0, linear model; the builder
+    refuses it with Hertz) and wetted fractions phi_i, phi_j >= 0 the dashpot is that of
+    the restitution :func:`.normal.wet_restitution` (000), exact for the linear law
+    (003 eq (19)); phi_i < 0: no wetted fractions (dry dashpot)."""
     if normal_id == N_HERTZ:
         return hertz_normal_force(delta, a, v_n, pp[mi, mj, P_E_STAR], m_star, pp[mi, mj, P_ALPHA])
     k_n = pp[mi, mj, P_KN_LIN]
-    eta_n = pp[mi, mj, P_CN_LIN] * math.sqrt(m_star * k_n)
+    e3 = pp[mi, mj, P_E_WET]
+    if e3 > 0.0 and phi_i >= 0.0:
+        e1 = pp[mi, mj, P_E_N]
+        e2 = pp[mi, mj, P_E_PARTLY_WET]
+        if e2 <= 0.0:
+            e2 = 0.5 * (e1 + e3)
+        eta_n = linear_damping_coefficient(wet_restitution(e1, e2, e3, phi_i, phi_j), m_star, k_n)
+    else:
+        eta_n = pp[mi, mj, P_CN_LIN] * math.sqrt(m_star * k_n)
     return linear_normal_force(delta, v_n, k_n, eta_n)
 
 
@@ -75,7 +87,7 @@ def rolling_torque(roll_id, normal_id, pp, mi, mj, a, wx, wy, wz, nx, ny, nz, r0
 @physics(inline=True)
 def contact_response(normal_id, tang_id, roll_id, coh_id, pp, mi, mj, delta, nx, ny, nz,
                      vrx, vry, vrz, wrx, wry, wrz, R_star, m_star, I_star, s0, s1, s2,
-                     r0, r1, r2, dt):
+                     r0, r1, r2, dt, phi_i, phi_j):
     """Forces of one touching contact on partner i.
 
     Parameters
@@ -88,6 +100,7 @@ def contact_response(normal_id, tang_id, roll_id, coh_id, pp, mi, mj, delta, nx,
     R_star, m_star : effective radius [m] and mass [kg]
     I_star : effective moment of inertia 1/(1/I_i + 1/I_j) [kg m^2] (rolling cap/damping)
     s : tangential spring [m];  r : rolling spring torque [N m] (epsd)
+    phi_i, phi_j : wetted surface fractions [-] for the wet restitution (< 0: none)
 
     Returns
     -------
@@ -102,7 +115,7 @@ def contact_response(normal_id, tang_id, roll_id, coh_id, pp, mi, mj, delta, nx,
     a = 0.0  # Hertz contact radius: the one square root of the Hertz-Mindlin terms
     if normal_id == N_HERTZ or tang_id == T_MINDLIN:
         a = hertz_contact_radius(delta, R_star)
-    Fn = normal_force(normal_id, pp, mi, mj, delta, a, v_n, m_star)
+    Fn = normal_force(normal_id, pp, mi, mj, delta, a, v_n, m_star, phi_i, phi_j)
 
     ftx = 0.0
     fty = 0.0

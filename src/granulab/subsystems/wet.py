@@ -1,0 +1,181 @@
+"""The ``wet`` subsystem: liquid on the particles and in their bridges (seed 001 section
+2.2.2; seed 000 wet restitution).
+
+Active with ``[dem] cohesion = "liquid_bridge"`` (the bridges live in the DEM kernels,
+:mod:`granulab.dem.bridges`) or with a pair that uses the wet restitution
+(``restitution_wet`` > 0).  It
+
+* wets the particles present at the start with ``[wet] initial_liquid`` (a volume
+  fraction of each particle, 001 table 3), a fresh run only;
+* declares ``bridge_liquid`` (the liquid a particle holds in its bridges) and
+  ``wet_tally`` (bridge formations, ruptures, lifetimes, impact speeds, forces:
+  :data:`granulab.dem.bridges.WET_WIDTH` columns), and ``wetted_fraction`` for the wet
+  restitution (the spray's wetted fraction when a spray runs, else ``[wet]
+  wetted_fraction`` or 1 on wetted particles);
+* keeps the ``liquid`` ledger: stock ``bridges`` (liquid held in bridges; the films are
+  the stock ``on_particles``, declared here when no spray declares it), and the wall
+  films' exchange with the bridges (001 eq (20); a fixed film of the pair's
+  ``wall_film_thickness``) as the booked flows ``from_wall_films`` (in) and
+  ``to_wall_films`` (out): film -> bridge -> film moves change two stocks and are not
+  booked.  The spray models' droplets on walls stay their own outflow ``on_walls``
+  (not fed into the wall films here);
+* writes the bridge statistics to every stats row (``bridges_pp``, ``bridges_pw``,
+  cumulative ``bridges_formed_pp`` ... of :func:`wet_stats`).
+"""
+from __future__ import annotations
+
+import logging
+import math
+
+import numpy as np
+
+from ..dem.bridges import (WET_CAP_PP, WET_CAP_PW, WET_FN_PP, WET_FN_PW, WET_FORM_PP,
+                           WET_FORM_PW, WET_FT_PP, WET_FT_PW, WET_LIFE_PP, WET_LIFE_PW,
+                           WET_NOW_PP, WET_NOW_PW, WET_RUPT_PP, WET_RUPT_PW, WET_UIM_PP,
+                           WET_UIM_PW, WET_WALL_IN, WET_WALL_OUT, WET_WIDTH)
+from ..dem.contact.registry import C_LB
+from ..dem.materials import P_E_WET, P_LB_HWALL, P_LB_RHO
+from ..errors import invalid_key
+from ..ledger import INFLOW, OUTFLOW
+from .base import FieldSpec, RunContext, Subsystem, register_subsystem
+
+log = logging.getLogger(__name__)
+P = "per_particle"
+
+# stats columns: name -> wet_tally column (cumulative sums over the particles)
+_CUMULATIVE = {"bridges_formed_pp": WET_FORM_PP, "bridges_ruptured_pp": WET_RUPT_PP,
+               "bridge_lifetime_sum_pp": WET_LIFE_PP, "bridge_impact_speed_sum_pp": WET_UIM_PP,
+               "bridges_capped_pp": WET_CAP_PP, "bridges_formed_pw": WET_FORM_PW,
+               "bridges_ruptured_pw": WET_RUPT_PW, "bridge_lifetime_sum_pw": WET_LIFE_PW,
+               "bridge_impact_speed_sum_pw": WET_UIM_PW, "bridges_capped_pw": WET_CAP_PW}
+_NOW = {"bridges_pp": WET_NOW_PP, "bridge_fn_sum_pp": WET_FN_PP, "bridge_ft_sum_pp": WET_FT_PP,
+        "bridges_pw": WET_NOW_PW, "bridge_fn_sum_pw": WET_FN_PW, "bridge_ft_sum_pw": WET_FT_PW}
+
+
+def wet_stats(tally: np.ndarray, bridge_liquid: np.ndarray) -> dict[str, float]:
+    """One stats row from the host wet tallies (N, WET_WIDTH) and bridge liquid (N,) [kg]:
+    cumulative counts and sums (``_CUMULATIVE``), the bridges intact at the last force
+    evaluation with the sums of their normal and tangential force magnitudes [N]
+    (``_NOW``), and the liquid held in bridges [kg]."""
+    tot = tally.sum(axis=0) if tally.size else np.zeros(WET_WIDTH)
+    row = {k: float(tot[c]) for k, c in _CUMULATIVE.items()}
+    row.update({k: float(tot[c]) for k, c in _NOW.items()})
+    row["bridge_liquid"] = float(bridge_liquid.sum()) if bridge_liquid.size else 0.0
+    return row
+
+
+@register_subsystem(before="probes")
+class WetSubsystem(Subsystem):
+    """Liquid on the particles and in their bridges (module docstring)."""
+
+    name = "wet"
+    FIELDS = (
+        FieldSpec("bridge_liquid", P, (), np.float64, "kg", "liquid held in the particle's "
+                  "liquid bridges (its own shares; both shares of its wall bridges)", results=True,
+                  vtk=True),
+        FieldSpec("wet_tally", P, (WET_WIDTH,), np.float64, "-", "bridge tallies "
+                  "(granulab.dem.bridges.WET_*): formed, ruptured, lifetime sum [s], impact speed "
+                  "sum [m/s], capped; the same at walls; intact now with force sums [N]; wall-film "
+                  "exchange [kg]", results=True),
+        FieldSpec("wetted_fraction", P, (), np.float64, "-", "wetted surface fraction phi for "
+                  "the wet restitution e(phi) (000)", results=True, vtk=True),
+    )
+
+    def __init__(self, case, ctx: RunContext, dem):
+        self.ctx = ctx
+        self.dem = dem
+        self.be = ctx.backend
+        self.section = case.wet
+        self.bridges = dem.model.cohesion == C_LB
+        self.spray = ctx.get("spray")
+        pp = dem.model.pp
+        self.wall_films = self.bridges and bool(np.any(pp[..., P_LB_HWALL] > 0))
+        self.restitution = bool(np.any(pp[..., P_E_WET] > 0))
+        st = ctx.state
+        if self.section is not None and self.section.initial_liquid > 0 and st.n:
+            self._wet_initial(st, pp)
+        self._ledger(ctx)
+
+    @classmethod
+    def build(cls, case, ctx):
+        dem = ctx.get("dem")
+        if dem is None:
+            return None
+        uses = dem.model.cohesion == C_LB or bool(np.any(dem.model.pp[..., P_E_WET] > 0))
+        if not uses:
+            if case.wet is not None:
+                raise invalid_key(case.source, "wet", "[wet] needs wet contacts: [dem] cohesion = "
+                                  "\"liquid_bridge\" or an interaction with restitution_wet > 0",
+                                  "section given")
+            return None
+        return cls(case, ctx, dem)
+
+    def fields(self):
+        out = list(self.FIELDS)
+        if not self.bridges:
+            out = [f for f in out if f.name == "wetted_fraction"]
+        if not self.restitution:
+            out = [f for f in out if f.name != "wetted_fraction"]
+        if self.spray is None:  # the films' field is the spray's; without one it is ours
+            from .core import SpraySubsystem
+
+            out += [f for f in SpraySubsystem.FIELDS if f.name == "liquid"]
+        return out
+
+    def _wet_initial(self, st, pp) -> None:
+        """Film liquid = initial_liquid x particle volume x the material's liquid density."""
+        be = self.be
+        mat = be.to_host(st.material)
+        r = be.to_host(st.radius)
+        rho_l = pp[mat, mat, P_LB_RHO]
+        vol = 4.0 / 3.0 * math.pi * r ** 3
+        st.liquid[...] = be.xp.asarray(self.section.initial_liquid * vol * rho_l)
+
+    def _ledger(self, ctx: RunContext) -> None:
+        led, st, xp = ctx.ledger("liquid", "kg"), ctx.state, self.be.xp
+        if "on_particles" not in led.stocks():
+            led.add_stock("on_particles", lambda: float(xp.sum(ctx.state.liquid)) if ctx.state.n else 0.0)
+            flow = self.dem.flow
+            if flow.outlets:
+                led.add_flow("outlets", OUTFLOW, lambda: flow.removed["liquid"])
+        if self.bridges:
+            led.add_stock("bridges", lambda: float(xp.sum(ctx.state.bridge_liquid)) if ctx.state.n else 0.0)
+            if self.wall_films:
+                led.add_flow("from_wall_films", INFLOW)
+                led.add_flow("to_wall_films", OUTFLOW)
+        self.led = led
+        del st
+
+    def _update_wetted_fraction(self) -> None:
+        st, xp = self.ctx.state, self.be.xp
+        if not st.n:
+            return
+        if self.spray is not None and hasattr(st, "spray"):
+            st.wetted_fraction[...] = st.spray[:, 2]
+        elif self.section is not None and self.section.wetted_fraction is not None:
+            st.wetted_fraction[...] = xp.where(st.liquid > 0, self.section.wetted_fraction, 0.0)
+        else:
+            st.wetted_fraction[...] = xp.where(st.liquid > 0, 1.0, 0.0)
+
+    def at_start(self) -> None:
+        if self.restitution:
+            self._update_wetted_fraction()
+
+    def after_dem_step(self, step: int, time: float) -> None:
+        st = self.ctx.state
+        if self.restitution:
+            self._update_wetted_fraction()
+        if self.wall_films and st.n:  # book the wall films' exchange of this step
+            w = st.wet_tally
+            self.led.book("from_wall_films", float(w[:, WET_WALL_IN].sum()))
+            self.led.book("to_wall_films", float(w[:, WET_WALL_OUT].sum()))
+            w[:, WET_WALL_IN] = 0.0
+            w[:, WET_WALL_OUT] = 0.0
+
+    def stats(self) -> dict[str, float]:
+        if not self.bridges:
+            return {}
+        h, st = self.be.to_host, self.ctx.state
+        if not st.n:
+            return wet_stats(np.zeros((0, WET_WIDTH)), np.zeros(0))
+        return wet_stats(h(st.wet_tally), h(st.bridge_liquid))
