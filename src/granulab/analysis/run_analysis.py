@@ -252,6 +252,12 @@ def analyze(results_dir: str | Path) -> dict:
         if "liquid_sprayed" in series:
             sprayed, on_p = float(series["liquid_sprayed"][-1]), float(series["liquid_on_particles"][-1])
             out["droplets"]["overspray_ratio"] = 1.0 - on_p / sprayed if sprayed > 0 else math.nan
+    from .wet import wet_statistics
+
+    t_wet = res.default_t_from("particles") if res.has_snapshots("particles") else None
+    wet = wet_statistics(series, n_particles, t_wet)
+    if wet is not None:
+        out["wet_contacts"] = wet
     for k in ("liquid_sprayed", "liquid_on_particles", "liquid_overspray", "liquid_on_walls",
               "liquid_airborne", "liquid_lost"):
         if k in series and len(series[k]):

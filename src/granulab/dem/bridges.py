@@ -59,7 +59,7 @@ from .materials import (P_LB_CPP, P_LB_CPW, P_LB_ETA, P_LB_GAMMA, P_LB_HA, P_LB_
  WET_NOW_PP, WET_FN_PP, WET_FT_PP, WET_NOW_PW, WET_FN_PW, WET_FT_PW,
  WET_WALL_IN, WET_WALL_OUT) = range(18)
 WET_WIDTH = 18
-EV_NONE, EV_FORMED, EV_RUPTURED = 0, 1, 2
+EV_ABSENT, EV_NONE, EV_FORMED, EV_RUPTURED = -1, 0, 1, 2
 
 
 @physics(inline=True)  # reads the history row and the pair table
@@ -76,7 +76,7 @@ def bridge_update(hb, c, pp, mi, mj, s, R_star, R_len, wall, v_n, vtx, vty, vtz,
 
     Returns (F_n, F_tx, F_ty, F_tz, event, lifetime, u_im, capped): the normal force on i
     along +n [N] (viscous minus capillary), the tangential viscous force on i [N], the
-    event (EV_FORMED, EV_RUPTURED, EV_NONE), the lifetime [s] of a bridge that ruptured,
+    event (EV_FORMED, EV_RUPTURED, EV_NONE: intact, EV_ABSENT: no bridge), the lifetime [s] of a bridge that ruptured,
     its impact speed [m/s], and 1 if it ruptured at the range cap.
     """
     state = hb[c + LB_STATE]
@@ -115,7 +115,7 @@ def bridge_update(hb, c, pp, mi, mj, s, R_star, R_len, wall, v_n, vtx, vty, vtz,
                 state = LB_NEW
                 event = EV_FORMED
         if state == LB_NONE:
-            return 0.0, 0.0, 0.0, 0.0, EV_NONE, 0.0, 0.0, 0
+            return 0.0, 0.0, 0.0, 0.0, EV_ABSENT, 0.0, 0.0, 0
     m_bridge = hb[c + LB_MA] + hb[c + LB_MB]
     V_b = m_bridge / rho
     u_im = hb[c + LB_UIM]
@@ -147,6 +147,8 @@ def bridge_update(hb, c, pp, mi, mj, s, R_star, R_len, wall, v_n, vtx, vty, vtz,
 @physics(inline=True)
 def tally_bridge(wet, i, event, life, u_im, capped, F_n, ft, wall):
     """Add one bridge's step to particle i's wet tallies (columns WET_* above)."""
+    if event == EV_ABSENT:
+        return
     o = 0
     if wall == 1:
         o = WET_FORM_PW - WET_FORM_PP
@@ -164,6 +166,13 @@ def tally_bridge(wet, i, event, life, u_im, capped, F_n, ft, wall):
         wet[i, WET_NOW_PP + q] += 1.0
         wet[i, WET_FN_PP + q] += abs(F_n)
         wet[i, WET_FT_PP + q] += ft
+
+
+@physics
+def reset_wet_now(wet, i):
+    """Zero particle i's 'bridges intact now' tallies before a force evaluation."""
+    for c in range(WET_NOW_PP, WET_FT_PW + 1):
+        wet[i, c] = 0.0
 
 
 @physics(inline=True)

@@ -25,6 +25,7 @@ import math
 
 from ..backend import kernel, physics
 from ..geometry.wall_distance import closest_point_triangle, wall_contact
+from .bridges import reset_wet_now
 from .contact.cohesion import cohesion_force
 from .contact.liquid_bridge import LB_WIDTH
 from .contact.registry import C_LB, R_EPSD
@@ -107,6 +108,7 @@ def dem_force_body(i, x, v, w, radius, mass, inertia, mat, force, torque, f_ext,
     n_spring = hist.shape[1]
     if lb:
         n_spring = hist.shape[1] - LB_WIDTH
+        reset_wet_now(wet, i)
     phi_i = -1.0  # no wetted fractions: the dry dashpot
     if wetfrac.shape[0] > 0:
         phi_i = wetfrac[i]

@@ -96,6 +96,16 @@ def collision_rows(data: dict) -> list[tuple[str, str]]:
                          f"{_f(d.get('impacts_per_particle_per_s'), '1/s')} per particle, "
                          f"{_f(d.get('mean_contacts'))} at an instant"))
         rows.append(("mean simultaneous contact partners (001 table 5)", _f(con.get("mean_partners"))))
+    wet = data.get("wet_contacts")
+    if wet:
+        for kind, name in (("pp", "particle–particle"), ("pw", "particle–wall")):
+            w = wet[kind]
+            rows.append((f"wet {name} contacts: film touch to rupture (001 tables 5–6)",
+                         f"{_f(w.get('contacts'))} in {_f(wet['t_to'] - wet['t_from'], 's')}, "
+                         f"{_f(w.get('contact_rate_per_particle'), '1/s')} per particle, impact velocity "
+                         f"{_f(w.get('mean_impact_velocity'), 'm/s')}, bridge F_n {_f(w.get('mean_normal_force'), 'N')}, "
+                         f"F_t {_f(w.get('mean_tangential_force'), 'N')}, lifetime {_f(w.get('mean_lifetime'), 's')}, "
+                         f"{_f(w.get('bridges_mean'))} intact, {_f(w.get('capped_ruptures'))} ruptured at the cap"))
     dr = data.get("droplets")
     if dr:
         rows.append(("droplets removed: on particles / walls / lost",

@@ -21,6 +21,7 @@ from ..results import Results
 from .analysis_tables import collision_rows, spray_zone_rows
 from .agglomerate_figures import AGGLOMERATE_FIGURES
 from .figures import FIGURES, FigureOut
+from .wet_figures import WET_FIGURES
 from .spray_figures import SPRAY_FIGURES
 
 log = logging.getLogger(__name__)
@@ -221,7 +222,7 @@ def make_figures(results: Results) -> list[FigureOut]:
     """Every report figure (a failing figure becomes a note; the error is logged)."""
     series = results.series_arrays("dem")
     out = []
-    for fn in (*FIGURES, *AGGLOMERATE_FIGURES, *SPRAY_FIGURES):
+    for fn in (*FIGURES, *AGGLOMERATE_FIGURES, *SPRAY_FIGURES, *WET_FIGURES):
         try:
             fig = fn(results, series)
             if fig is not None:  # None: the figure does not apply to this run

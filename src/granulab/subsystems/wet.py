@@ -158,8 +158,14 @@ class WetSubsystem(Subsystem):
             st.wetted_fraction[...] = xp.where(st.liquid > 0, 1.0, 0.0)
 
     def at_start(self) -> None:
+        """A fresh run: the exchange of the initial force evaluation (dem's at_start, before
+        the ledgers open) is in the initial stocks, so it is not booked as a flow."""
         if self.restitution:
             self._update_wetted_fraction()
+        st = self.ctx.state
+        if self.wall_films and st.n:
+            st.wet_tally[:, WET_WALL_IN] = 0.0
+            st.wet_tally[:, WET_WALL_OUT] = 0.0
 
     def after_dem_step(self, step: int, time: float) -> None:
         st = self.ctx.state
