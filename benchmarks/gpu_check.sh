@@ -4,7 +4,9 @@
 #   2. GPU DEM throughput at 1e6 particles (and 2e5), CPU throughput on all cores;
 #   3. van der Waals cohesion (issue 12): the parity test's case on cpu and cuda, and the
 #      laptop cohesive bottom-spray case (agglomerates) on the GPU for 0.01 s;
-#   4. results as JSON lines into $OUT/gpu_check.jsonl.
+#   4. liquid bridges (issue 13): the wet parity test's case on cpu and cuda (films, bridges,
+#      tallies), and the laptop wet rotor (rotor/rotor_small_wet) on the GPU for 0.01 s;
+#   5. results as JSON lines into $OUT/gpu_check.jsonl.
 # Carry .whl (../shared/gpu/fetch-wheels.sh) for pydantic; the GPU image has the rest.
 set -uo pipefail
 OUT="${OUT:-/tmp/gpu_out}"; mkdir -p "$OUT"
@@ -74,5 +76,27 @@ for dev in cuda cpu; do
   rc=$?
   t1=$(date +%s.%N)
   echo "{\"check\": \"cohesive_bottom_spray_0.01s\", \"device\": \"$dev\", \"rc\": $rc, \"wall_s\": $(python3 -c "print(round($t1 - $t0, 2))")}" \
+    | tee -a "$OUT/gpu_check.jsonl"
+done
+# liquid bridges (issue 13): the CPU/CUDA-simulator parity case, now on the GPU
+python3 - <<'PY' 2>&1 | tee -a "$OUT/gpu_check.jsonl"
+import json, numpy as np
+from granulab.backend import get_backend
+from test_liquid_bridge_cudasim import case
+res = {dev: case(get_backend(dev)) for dev in ("cpu", "cuda")}
+err = {}
+for k, a in res["cpu"].items():
+    a, b = np.asarray(a, float), np.asarray(res["cuda"][k], float)
+    err[k] = float(np.abs(a - b).max() / max(np.abs(a).max(), 1e-300))
+print(json.dumps({"check": "liquid_bridge_cpu_cuda_parity", "max_rel_err": err,
+                  "pass": all(v <= 1e-10 for v in err.values())}))
+PY
+for dev in cuda cpu; do
+  t0=$(date +%s.%N)
+  timeout 240 python3 -m granulab.cli run rotor/rotor_small_wet --device $dev --until 0.01 \
+    --out "/tmp/gk_wet_$dev" >/dev/null 2>&1
+  rc=$?
+  t1=$(date +%s.%N)
+  echo "{\"check\": \"wet_rotor_small_0.01s\", \"device\": \"$dev\", \"rc\": $rc, \"wall_s\": $(python3 -c "print(round($t1 - $t0, 2))")}" \
     | tee -a "$OUT/gpu_check.jsonl"
 done

@@ -119,7 +119,17 @@ def test_rupture_constants_and_registry():
         R1 * (0.95 + 0.22 * THETA) * (V / R1 ** 3) ** 0.32 * (1 + 4.424 * u) ** (4 / 3), rel=1e-14)
 
 
-def _bounce(u, wall, theta_deg=25.0):
+def _plate_mesh():
+    """A wetted plate as an STL-like triangle mesh: the top face z = 0 of a flat box."""
+    from granulab.dem.build import MeshWallPrimitive
+    from granulab.dem.mesh_walls import MeshSet
+    from granulab.geometry.mesh import box_mesh
+
+    mesh = box_mesh([-0.02, -0.02, -0.002], [0.02, 0.02, 0.0])
+    return [MeshWallPrimitive()], MeshSet([(0, mesh, False)], margin=1.1e-2, cell_hint=0.012)
+
+
+def _bounce(u, wall, theta_deg=25.0, mesh=False):
     """Two wet spheres (or a sphere and a wetted plate) meet head on at normal speed u
     [m/s] and rebound elastically; no capillary force, a negligible viscosity, no gravity:
     free flight outside the contact, so the bridge's impact speed is exactly u (relative)
@@ -133,7 +143,8 @@ def _bounce(u, wall, theta_deg=25.0):
                   max_bridge_length=1e-2, wall_film_thickness=hw, roughness=1e-7)
     if wall:
         s0 = h_f + hw + 2e-6
-        _m, st, sol = wet_system([[0, 0, r + s0]], r, liquid=L, walls=[Plane([0, 0, 0], [0, 0, 1])],
+        walls, meshes = _plate_mesh() if mesh else ([Plane([0, 0, 0], [0, 0, 1])], None)
+        _m, st, sol = wet_system([[0.003, 0.001, r + s0]], r, liquid=L, walls=walls, meshes=meshes,
                                  restitution=1.0, velocities=[[0, 0, -u]], **params)
         m_b = L / 2 + RHO_L * wall_film_share(hw, r)               # eqs (18) r_j -> inf, (20)
         expected = rupture_length(math.radians(theta_deg), m_b / RHO_L, r, 4.424, u, 1)
@@ -158,7 +169,7 @@ def _bounce(u, wall, theta_deg=25.0):
         # free flight: halve the distance to the contact or to l_max per step
         dt = dt_c if prev <= 0.0 else max(dt_c, 0.5 * min(prev, abs(expected - prev)) / u)
         sol.step(st, dt)
-        row = st.hist_w[0, 0] if wall else st.contacts.hist[0]
+        row = (st.hist_m[0, 0] if mesh else st.hist_w[0, 0]) if wall else st.contacts.hist[0]
         if uim is None and row[3 + LB_UIM] > 0:
             uim = float(row[3 + LB_UIM])
             assert row[3 + LB_MA] + row[3 + LB_MB] == pytest.approx(m_b, rel=1e-14)
@@ -177,6 +188,17 @@ def test_rupture_exactly_at_eqs_22_23(u, wall):
     assert before < expected <= at
     assert at - expected <= 1e-3 * expected
     assert expected < 1e-2  # below the range cap max_bridge_length (not a capped rupture)
+
+
+@pytest.mark.parametrize("u", [0.001, 0.1, 1.0])
+def test_rupture_at_an_stl_triangle_plate_as_at_the_analytic_plate(u):
+    """The same wetted plate as two mesh triangles: the bridge forms, acts and ruptures as
+    at the analytic plane (eq (22)), with the same gaps to round-off."""
+    exp_p, before_p, at_p, _u, uim_p = _bounce(u, 1)
+    exp_m, before_m, at_m, _u, uim_m = _bounce(u, 1, mesh=True)
+    assert uim_m == pytest.approx(u, rel=1e-9)
+    assert before_m < exp_m <= at_m
+    assert at_m == pytest.approx(at_p, abs=1e-12) and before_m == pytest.approx(before_p, abs=1e-12)
 
 
 def test_liquid_conserved_through_ten_thousand_bridges():
@@ -214,3 +236,33 @@ def test_liquid_conserved_through_ten_thousand_bridges():
     total = float(st.liquid.sum() + st.bridge_liquid.sum()) - booked
     assert abs(total - total0) <= 1e-13 * total0
     assert float(st.liquid.min()) >= 0.0
+
+
+def test_rupture_returns_the_bridge_liquid_evenly():
+    """001 below eq (23): the ruptured bridge's volume is distributed evenly among the
+    partners.  Films L and 3L: each gives its Shi-McCarthy share (eqs (18)-(19)) and gets
+    half the bridge back, L_i' = L_i - V_i + (V_1 + V_2) / 2, exactly (round-off)."""
+    r, u = 1e-3, 0.1
+    L = 0.02 * 4 / 3 * math.pi * r ** 3 * RHO_L
+    _m, st, sol = wet_system([[0, 0, 0], [2 * r + 5e-5, 0, 0]], r, liquid=[L, 3 * L],
+                             restitution=1.0, velocities=[[u / 2, 0, 0], [-u / 2, 0, 0]],
+                             surface_tension=0.0, liquid_viscosity=1e-12, max_bridge_length=1e-2)
+    v1, v2 = shi_mccarthy_share(L, r, r), shi_mccarthy_share(3 * L, r, r)
+    formed = False
+    for _ in range(100000):
+        sol.step(st, 2e-7 if formed else 2e-6)
+        if st.wet_tally[0, WET_FORM_PP] == 1 and not formed:
+            formed = True
+            liq = st.liquid[np.argsort(st.pid)]
+            assert float(liq[0]) == pytest.approx(L - v1, rel=1e-14)
+            assert float(liq[1]) == pytest.approx(3 * L - v2, rel=1e-14)
+            assert float(st.bridge_liquid.sum()) == pytest.approx(v1 + v2, rel=1e-14)
+        if st.wet_tally[0, WET_RUPT_PP] == 1:
+            break
+    assert formed and st.wet_tally[0, WET_RUPT_PP] == 1
+    o = np.argsort(st.pid)
+    liq = st.liquid[o]
+    assert liq[0] == pytest.approx(L - v1 + (v1 + v2) / 2, rel=1e-14)
+    assert liq[1] == pytest.approx(3 * L - v2 + (v1 + v2) / 2, rel=1e-14)
+    assert float(st.bridge_liquid.sum()) == 0.0
+    assert liq.sum() == pytest.approx(4 * L, rel=1e-15)
