@@ -14,6 +14,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from ..dem.contact.registry import C_VDW
 from ..dem.forces import COLL_WIDTH, CT_COUNT, WALL_TALLY_WIDTH, WT_FORCE, WT_IMPACTS
 from ..ledger import INFLOW, OUTFLOW
 from .base import FieldSpec, Outputs, RunContext, Subsystem, register_subsystem
@@ -156,7 +157,7 @@ class AgglomerateSubsystem(Subsystem):
     """Agglomerates of cohesive contacts (003 eq (32), :mod:`granulab.analysis.agglomerates`):
     their count, the particles in them, the largest and the size classes in every stats row
     (so in stats.csv and the results.h5 series), computed on the host at output time.
-    Active when ``[dem] cohesion`` is not ``"none"``."""
+    Active when ``[dem] cohesion = "van_der_waals"``."""
 
     name = "agglomerates"
 
@@ -166,7 +167,10 @@ class AgglomerateSubsystem(Subsystem):
     @classmethod
     def build(cls, case, ctx):
         dem = ctx.get("dem")
-        return cls(dem) if dem is not None and dem.model.cohesion else None
+        # van der Waals only: the bonded-pair criterion needs the attraction as a potential
+        # of the gap (cohesion_potential); liquid bridges have none (their force lives in
+        # the bridge history) and are reported by the wet subsystem instead
+        return cls(dem) if dem is not None and dem.model.cohesion == C_VDW else None
 
     def stats(self) -> dict[str, float]:
         from ..analysis.agglomerates import agglomerate_row
