@@ -38,14 +38,18 @@ def wet_drum(tmp_path, end=0.004, wall_film=2e-5, report=True):
 
 
 def place_bed(sim):
-    """300 beads on a lattice at the drum's bottom, 20 um apart (their films, 25 um thick,
-    overlap: bridges from the first step)."""
+    """300 beads on a 6 x 5 x 10 lattice inside the drum's bottom, 20 um apart (their films,
+    25 um thick, overlap: bridges from the first step), the first layer 10 um from the
+    front plane (wall bridges), 1 mm above the turning shell, stirred (random velocities,
+    0.5 m/s): bridges between beads and at the walls form and rupture during the run."""
     st = sim.state
-    d = float(st.radius[0]) * 2 + 2e-5
-    g = np.stack(np.meshgrid(np.arange(15), np.arange(5), np.arange(4), indexing="ij"), -1)
-    pos = g.reshape(-1, 3)[:st.n] * d + [-7 * d, 0.0015 + d / 2, -0.047]
+    r = float(st.radius[0])
+    d = 2 * r + 2e-5
+    g = np.stack(np.meshgrid(np.arange(6), np.arange(5), np.arange(10), indexing="ij"), -1)
+    pos = g.reshape(-1, 3)[:st.n] * d + [-2.5 * d, r + 1e-5, -0.0475]
+    assert np.all(np.hypot(pos[:, 0], pos[:, 2]) + r < 0.05)  # inside the shell
     st.x[...] = pos
-    st.v[...] = 0.0
+    st.v[...] = np.random.default_rng(5).normal(0.0, 0.5, (st.n, 3))
     st.contacts.valid = False
 
 

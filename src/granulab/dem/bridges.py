@@ -13,7 +13,9 @@ the particle touches the wall.
 Life of a bridge (:func:`bridge_update`, called by the force kernel once per step):
 
 1. **forms** when the liquid layers touch (001 section 2.2.2): surface gap
-   s < h_i + h_j (film thicknesses; h_wall for a wall), approaching or overlapping;
+   s < h_i + h_j (film thicknesses; h_wall for a wall), not separating (v_n >= 0: a
+   pair placed with touching films forms it at once) or overlapping; a pair separating
+   after a rupture does not re-form;
    m_a, m_b by Shi-McCarthy 001 eqs (18)-(19) from the partners' film liquid (a wall:
    eq (18)'s limit L_i / 2 and the wall film eq (20)); state NEW;
 2. acts while intact: capillary 001 eq (15)/(16), viscous 001 eqs (24)-(25), at
@@ -99,7 +101,7 @@ def bridge_update(hb, c, pp, mi, mj, s, R_star, R_len, wall, v_n, vtx, vty, vtz,
             h_j = pp[mi, mj, P_LB_HWALL]
         else:
             h_j = film_thickness(film_j / rho, r_j)
-        if s < h_i + h_j and (v_n > 0.0 or s <= 0.0):
+        if s < h_i + h_j and (v_n >= 0.0 or s <= 0.0):
             if wall == 1:
                 m_a = shi_mccarthy_share(film_i, r_i, -1.0)
                 m_b = rho * wall_film_share(h_j, r_i)
