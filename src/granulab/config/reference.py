@@ -5,7 +5,7 @@ import typing
 
 from pydantic import BaseModel
 
-from . import apparatus_schema, gas_schema, schema, spray_schema, thermal_schema
+from . import apparatus_schema, gas_schema, schema, spray_schema, thermal_schema, wet_schema
 
 
 def _type_name(ann) -> str:
@@ -71,6 +71,7 @@ SECTIONS = [
     ("[[analysis.compartments]]", spray_schema.CompartmentSpec),
     ("[parallel]", schema.ParallelSettings),
     ("[thermal]", thermal_schema.ThermalSection),
+    ("[wet]", wet_schema.WetSection),
 ]
 
 
