@@ -159,14 +159,24 @@ def test_interrupted_run_resumes_bit_identically(tmp_path, sig):
         assert np.array_equal(a[k], b[k]), k
 
 
+LIQUID_VARIANTS = {f"rotor/grohn_rotor_wet_{v}" for v in
+                   ("b_5vol", "c_low_tension", "d_high_viscosity", "e_coating")}
+
+
 @pytest.mark.parametrize("name", [p.relative_to(CASES_DIR).with_suffix("").as_posix()
                                   for p in sorted(CASES_DIR.rglob("*.toml"))
                                   if p.relative_to(CASES_DIR).parts[0] not in ("flowsheets", "studies")])
 def test_every_shipped_case_runs_a_few_steps(tmp_path, name):
     from granulab.config import load_case
+    from granulab.preflight import check_case
     from granulab.simulation import Simulation
 
     case = load_case(CASES_DIR / f"{name}.toml")
+    if name in LIQUID_VARIANTS:
+        # seed 001 cases (b)-(e) are case (a) with other liquid values: every name check
+        # (granulab check), not a second 243 670-cell gas build each (CI time)
+        check_case(case)
+        return
     # reduced size for CI: fewer particles, a few steps
     for blk in case.particles:
         if blk.count is not None:  # (a file group keeps its file)

@@ -63,9 +63,16 @@ def test_velocity_sweep_gives_the_plateau_and_umf(tmp_path):
     case.run.checkpoint_interval = case.run.end_time  # stats.csv is all the test reads
     sim = Simulation(case, out_dir=tmp_path / "sweep", device="cpu")
     sim.run()
-    r = analyse_umf_sweep(tmp_path / "sweep")
+    r = analyse_umf_sweep(tmp_path / "sweep", support_walls=("column[4]",))
     assert math.isclose(r["weight_over_area"], 125.3, rel_tol=2e-3)  # 2500 beads, 16 x 16 mm
-    assert abs(r["plateau_error"]) < 0.03, r
+    # The bed's vertical momentum balance: gas drop + distributor plate (the box's z- face)
+    # carry the weight to 3 % (side-wall friction is the rest).  The gas drop alone reads
+    # -3.9 % since the bed-end fix (issue 16; validation/README.md): the first cell above the
+    # distributor no longer gives its beads 1.5x the bed's pressure gradient, so beads of the
+    # bottom layer rest partly on the plate in this 16 mm column (3-4 % of the weight, measured),
+    # as in a real column; its 5 % bound keeps the plateau a plateau.
+    assert abs(r["balance_error"]) < 0.03, r
+    assert abs(r["plateau_error"]) < 0.05, r
     assert abs(r["u_mf_error"]) < 0.15, r
     # the fixed-bed branch rises with U: dp(0.1) < dp(0.2) < dp(0.3) < dp(0.4)
     assert np.all(np.diff(r["bed_pressure_drop"][:4]) > 0), r

@@ -121,3 +121,18 @@ def test_thermal_without_gas_scalars_is_a_case_error(tmp_path):
     f.write_text(text.replace('transfer = "ranz_marshall"', 'transfer = "nope"'))
     with pytest.raises(CaseError, match=r"thermal\.transfer.*gunn, ranz_marshall"):
         Simulation(load_case(f), out_dir=tmp_path / "out")
+
+
+def test_thermal_with_liquid_bridges_is_refused(tmp_path):
+    # bridge liquid is in neither the film heat balance nor the water/energy ledgers: the
+    # combination is refused by name before anything is written (not silently unbalanced)
+    text = (CASES / "rotor" / "rotor_small_wet.toml").read_text()
+    f = tmp_path / "wet_thermal.toml"
+    f.write_text(text + "\n[thermal]\n")
+    case = load_case(f)
+    case.gas.transport_scalars = True
+    for blk in case.particles:
+        blk.count = 50
+    with pytest.raises(CaseError, match=r"(?s)wet_thermal\.toml.*\[thermal\] with dem\.cohesion = \"liquid_bridge\""):
+        Simulation(case, out_dir=tmp_path / "out")
+    assert not (tmp_path / "out").exists()

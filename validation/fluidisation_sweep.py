@@ -28,7 +28,7 @@ def main() -> None:
         out = Path("results/validation-umf_sweep")
         case = Path(__file__).resolve().parents[1] / "cases" / "fluidisation" / "umf_sweep.toml"
         subprocess.run(["granulab", "run", str(case), "--out", str(out), "--overwrite"], check=True)
-    print(json.dumps(analyse_umf_sweep(out)))
+    print(json.dumps(analyse_umf_sweep(out, support_walls=("column[4]",))))
 
 
 if __name__ == "__main__":

@@ -63,9 +63,17 @@ def umf_from_steps(U, DP, HOLD) -> tuple[float, float]:
     return float(u_mf), plateau
 
 
-def analyse_umf_sweep(results: str | Path) -> dict:
+def analyse_umf_sweep(results: str | Path, support_walls: tuple[str, ...] = ()) -> dict:
     """U_mf, plateau and their references from the results directory of a sweep whose
-    first inlet boundary carries the velocity schedule (one particle block, mono size)."""
+    first inlet boundary carries the velocity schedule (one particle block, mono size).
+
+    ``support_walls``: walls that can carry part of the bed's weight (the distributor
+    plate), by their ``wall_force[<name>]`` stats column.  Their normal force per column
+    area, averaged like the plateau over the long holds, is returned as ``wall_support``
+    [Pa] with ``balance_error`` = (plateau + wall_support) / (W/A) - 1: the bed's vertical
+    momentum balance (gas drop and plate together carry the weight; the side walls'
+    friction is the rest), which holds even where beads of the bottom layer still rest on
+    the plate above U_mf."""
     results = Path(results)
     case = load_case(results / "case.toml")
     rows = list(csv.DictReader((results / "stats.csv").read_text().splitlines()))
@@ -83,7 +91,15 @@ def analyse_umf_sweep(results: str | Path) -> dict:
     g = abs(case.dem.gravity[2])
     w_over_a = blk.count * math.pi * d ** 3 / 6 * (mat.density - case.gas.density) * g / area
     u_wy = wen_yu_umf(d, mat.density, case.gas.density, case.gas.viscosity)
-    return {"velocities": U.tolist(), "bed_pressure_drop": DP.round(3).tolist(),
+    out_support = {}
+    if support_walls:
+        force = sum(np.array([float(r[f"wall_force[{w}]"]) for r in rows]) for w in support_walls)
+        _, F, FH = step_means(t, force, steps, case.run.end_time)
+        long = FH >= LONG_HOLD - 1e-9
+        support = float(F[long].mean()) / area
+        out_support = {"wall_support": support,
+                       "balance_error": (plateau + support) / w_over_a - 1.0}
+    return {**out_support, "velocities": U.tolist(), "bed_pressure_drop": DP.round(3).tolist(),
             "weight_over_area": w_over_a, "plateau": plateau,
             "plateau_error": plateau / w_over_a - 1.0, "u_mf": u_mf, "u_mf_wen_yu": u_wy,
             "u_mf_error": u_mf / u_wy - 1.0}

@@ -17,8 +17,8 @@ shorter than n dt_DEM: with the explicit gas schemes that is the CFL bound of th
 fastest cell (``numerics.cfl``, the nozzle jets); with ``time_scheme = "semi_implicit"``
 it is an accuracy bound, the Courant number ``numerics.implicit_cfl`` (default 2:
 tests/test_semi_implicit.py measures the resulting error against the explicit step on
-a nozzle jet), so n = min(substeps, floor(C_impl h / (|u|_max dt_DEM))).  Everything the next interval needs is in the particle state
-(beta, u_gas, f_ext) and the gas state, so a checkpoint at any step restarts exactly.
+a nozzle jet), so n = min(substeps, floor(C_impl h / (|u|_max dt_DEM))).  Everything the
+next interval needs is in the particle state (beta, u_gas, f_ext) and the gas state, so a checkpoint at any step restarts exactly.
 """
 from __future__ import annotations
 

@@ -54,7 +54,10 @@ class ParallelSimulation(Simulation):
         self._stop_flag = False
         super().__init__(case, out_dir=out_dir, device=device)
         par = self.case.parallel or ParallelSettings()
-        keys = {"spray": "spray", "particle_flow": "pour/outlets"}
+        keys = {"spray": "spray", "particle_flow": "pour/outlets",
+                "wet": "wet contacts (dem.cohesion = \"liquid_bridge\" / restitution_wet: bridges "
+                       "across the cut are not exchanged)",
+                "thermal": "thermal"}
         bad = [k for n, k in keys.items() if self.context.get(n) is not None]
         if bad:
             raise ParallelUnsupported(

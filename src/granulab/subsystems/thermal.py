@@ -160,7 +160,16 @@ class ThermalSubsystem(Subsystem):
 
     @classmethod
     def build(cls, case, ctx):
-        return None if case.thermal is None else cls(case, ctx)
+        if case.thermal is None:
+            return None
+        wet = ctx.get("wet")
+        if wet is not None and wet.bridges:
+            # the liquid held in bridges is in neither the film heat balance nor the water
+            # and energy ledgers: refuse rather than let the ledgers drift
+            raise invalid_key(case.source, "thermal", "with dem.cohesion = \"liquid_bridge\" "
+                              "is not supported yet (bridge liquid neither dries nor is in the film "
+                              "heat balance); use one of the two", "section given")
+        return cls(case, ctx)
 
     # ------------------------------------------------------------------ ledgers
     def _gas_sums(self) -> tuple[float, float]:
