@@ -23,6 +23,7 @@ the same study again does only what is left.
 """
 from __future__ import annotations
 
+import contextlib
 import json
 import logging
 import os
@@ -214,7 +215,8 @@ def run_study(study: str | Path | StudySpec | dict, *, out: str | Path | None = 
     man.write()
     executed: list[str] = []
     if todo:
-        executed = _execute(spec, todo, out_dir, man, scheduler, workers, threads, progress, len(runs))
+        with _environment_kept("NUMBA_NUM_THREADS"):
+            executed = _execute(spec, todo, out_dir, man, scheduler, workers, threads, progress, len(runs))
     # the outputs of every finished run (recomputed when the study's outputs changed)
     for r in runs:
         rec = man.by_id[r.id]
@@ -234,6 +236,23 @@ def run_study(study: str | Path | StudySpec | dict, *, out: str | Path | None = 
     log.info("study %s: %d of %d runs finished%s; summary in %s", spec.name, len(runs) - n_failed, len(runs),
              f", {n_failed} failed" if n_failed else "", csv_path)
     return StudyResult(out_dir, man.data["runs"], executed, csv_path, html_path)
+
+
+@contextlib.contextmanager
+def _environment_kept(*names: str):
+    """Restore the calling process's environment variables ``names`` afterwards: the dask
+    nanny applies ``pre-spawn-environ`` with ``os.environ.update`` in *this* process and never
+    undoes it, and a NUMBA_NUM_THREADS left behind makes numba refuse the next compile here
+    ("Cannot set NUMBA_NUM_THREADS to a different value once the threads have been launched")."""
+    saved = {n: os.environ.get(n) for n in names}
+    try:
+        yield
+    finally:
+        for n, v in saved.items():
+            if v is None:
+                os.environ.pop(n, None)
+            else:
+                os.environ[n] = v
 
 
 def _execute(spec: StudySpec, todo: list[PlannedRun], out_dir: Path, man: _Manifest, scheduler, workers,
