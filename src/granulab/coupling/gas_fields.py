@@ -17,6 +17,7 @@ coupling needs, per interior cell (C order, z fastest, = ``grid.interior(a).rave
   an outlet: that face's neighbour only; periodic axes wrap).  This is the gradient the
   gas momentum equation uses at those faces, so ``-V_p grad p`` carries exactly the
   discrete hydrostatic buoyancy.  On a face whose two cells' ε differ (a bed's end)
+  (more precisely, wherever the two cells' β/ε² differ, which makes the split continuous)
   the face gradient is the mean of two half-cell gradients in series
   (cfd/momentum.py, ``jump_pressure_fraction``): its part beyond the hydrostatic
   ρ_g g, D, is split as D_c = D (β_c/ε_c²) / ((β_P/ε_P² + β_E/ε_E²)/2), so the
@@ -116,10 +117,17 @@ class CellGasFields:
 
     def _half_cell(self, face, eps, k, shift, a, rg):
         """Face gradients ``face`` as seen from each cell's half of the face (its
-        neighbour at ``roll(shift)`` along ``a``); k = β/ε²; unchanged where ε is equal."""
+        neighbour at ``roll(shift)`` along ``a``); k = β/ε²; unchanged where k is equal.
+
+        The gate is on k, not on ε: the split k_c/mean(k) tends to 1 as k_P -> k_E, so the
+        result is continuous in ε and β.  Gating on ε_P != ε_E was not: two cells holding
+        the same whole beads have bit-equal ε (no split) while their β differ with the
+        slip, and a 1-ulp change of ε (the same solid volumes summed in another order,
+        e.g. over MPI ranks, parallel/gas.py) switched the split on and moved that cell's
+        gradient by (β_c - β_nb)/(β_c + β_nb), 0.8 % in tests/test_parallel.py's bed."""
         xp = self.xp
         k_nb = xp.roll(k, shift, axis=a)
         den = 0.5 * (k + k_nb)
-        jump = (eps != xp.roll(eps, shift, axis=a)) & (den > 0.0)
+        jump = (k != k_nb) & (den > 0.0)
         split = k / xp.where(jump, den, 1.0)
         return xp.where(jump, rg + (face - rg) * split, face)
