@@ -25,13 +25,15 @@ def test_sheared_wave_follows_the_discrete_amplification_factor(courant):
     #   G = 1 / (1 + dt beta/rho + C (1 - exp(-i k h)) + 2 D (1 - cos k h)),
     # C = U0 dt/h, D = nu dt/h^2, |G| < 1 for every C (unconditionally stable).  The
     # complex amplitude after 10 steps matches A G^10 to 1e-6 of itself (the GMRES
-    # residual is 1e-8 of the whole field, which U0 = 10 A dominates): measured 5e-15 at
+    # residual, implicit_tolerance 1e-8 here, of the whole field, which U0 = 10 A
+    # dominates): measured 5e-15 at
     # C = 4, where the explicit step would abort (cfl_abort 2), and 2e-8 at C = 0.5.
     nx, L, U0, A, beta, steps = 32, 0.064, 0.5, 0.05, 5.0, 10
     grid = StaggeredGrid.from_bounds([0, 0, 0], [L, 0.004, 0.002], (nx, 2, 1),
                                      periodic=(True, True, True))
     model = GasModel(grid, gravity=(0, 0, 0), transport_scalars=False,
-                     time_scheme="semi_implicit", momentum_scheme="upwind")
+                     time_scheme="semi_implicit", momentum_scheme="upwind",
+                     implicit_tolerance=1e-8)
     gas = GasSolver(model, BE)
     h, k = grid.spacing[0], 2.0 * math.pi / L
     x = grid.centres(0)
@@ -68,8 +70,10 @@ def _jet(time_scheme, T, **kw):
                      **kw)
     gas = GasSolver(model, BE)
     steps, cfl = 0, 0.0
+    gas.sweeps_total = 0  # momentum sweeps of all steps (semi_implicit)
     while gas.time < T * (1.0 - 1e-12):
         d = gas.step(min(gas.stable_dt(), T - gas.time))
+        gas.sweeps_total += getattr(gas, "momentum_sweeps", 0)
         steps += 1
         cfl = max(cfl, d.max_cfl)
         assert d.continuity_residual < 1e-8
@@ -101,6 +105,21 @@ def test_jet_against_the_explicit_step_at_the_chosen_time_step():
     # the jet's and the plate's mass leave through the outlet in both
     assert new.boundary_mass_flows()["top"] == pytest.approx(
         ref.boundary_mass_flows()["top"], rel=1e-6)
+
+
+def test_momentum_solve_tolerance_is_far_below_the_time_error():
+    # implicit_tolerance (default 1e-4) against a 1e-8 solve on the same jet: the field
+    # moves by 4.6e-4 relative (measured), 1 % of the scheme's 5.2 % time error against
+    # AB2, with about half the momentum sweeps (7.3 instead of 15 a step); 1e-2 would
+    # move it by 4.4e-2, comparable with the time error itself.
+    T = 0.02
+    tight, n_tight, _ = _jet("semi_implicit", T, implicit_tolerance=1e-8)
+    loose, n_loose, _ = _jet("semi_implicit", T)
+    assert loose.model.implicit_tolerance == 1e-4 == GasNumerics().implicit_tolerance
+    assert n_loose == n_tight
+    u_t, u_l = tight.cell_velocity(), loose.cell_velocity()
+    assert np.linalg.norm(u_l - u_t) / np.linalg.norm(u_t) < 1e-3
+    assert loose.sweeps_total < 0.6 * tight.sweeps_total, (loose.sweeps_total, tight.sweeps_total)
 
 
 def test_semi_implicit_settings_are_checked():

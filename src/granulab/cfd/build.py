@@ -170,7 +170,8 @@ def _build(case, section, app) -> GasModel:
         initial_temperature=section.initial_temperature,
         initial_humidity=section.initial_humidity, transport_scalars=section.transport_scalars,
         cfl=num.cfl, cfl_abort=num.cfl_abort, dt_max=num.dt_max,
-        implicit_cfl=num.implicit_cfl, implicit_sweeps=num.implicit_sweeps)
+        implicit_cfl=num.implicit_cfl, implicit_sweeps=num.implicit_sweeps,
+        implicit_tolerance=num.implicit_tolerance)
     log.info("gas grid %s cells of %s m, %d boundaries, %d jets", grid.shape,
              tuple(f"{h:.3g}" for h in grid.spacing), len(boundaries), len(jets))
     return model

@@ -86,6 +86,11 @@ class GasModel:
         (0 < cfl <= 1)
     implicit_cfl : target Courant number of 'semi_implicit' (0 < . <= 50)
     implicit_sweeps : most Jacobi sweeps of its momentum system per step
+    implicit_tolerance : relative (Jacobi-preconditioned 2-norm) residual of that system
+        (1e-12 .. 1e-2).  Default 1e-4: on the nozzle jet of tests/test_semi_implicit.py
+        at C = 2 it moves the velocity field by 4.6e-4 (relative L2) from the 1e-8 solve,
+        1 % of the scheme's own time error there (5.2 % against AB2), with 7.3 instead of
+        15 sweeps a step; 1e-3 moves it by 4.9e-3 (10 %), 1e-2 by 4.4e-2 (error 7.9 %).
     cfl_abort : a step whose Courant number exceeds this raises CFDDivergenceError
         ('semi_implicit': this times implicit_cfl / cfl)
     dt_max : upper bound of the automatic time step [s]
@@ -112,6 +117,7 @@ class GasModel:
     cfl_abort: float = 2.0
     implicit_cfl: float = 2.0
     implicit_sweeps: int = 30
+    implicit_tolerance: float = 1e-4
     dt_max: float = 1e-2
     solid_below: float = 0.01
     min_open_cells: int = 8
@@ -155,6 +161,9 @@ class GasModel:
         if not (isinstance(self.implicit_sweeps, int) and 1 <= self.implicit_sweeps <= 1000):
             raise CFDInputError("numerics.implicit_sweeps", self.implicit_sweeps,
                                 "an integer in [1, 1000]")
+        if not (1e-12 <= self.implicit_tolerance <= 1e-2):
+            raise CFDInputError("numerics.implicit_tolerance", self.implicit_tolerance,
+                                "1e-12 .. 1e-2")
         _in_range(self.dt_max, "numerics.dt_max", 0.0, 1e3, "s")
         _in_range(self.solid_below, "geometry.solid_below", 0.0, 0.5, "")
         _in_range(self.initial_temperature, "initial_temperature", 0.0, 5000.0, "K")

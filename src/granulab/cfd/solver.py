@@ -38,9 +38,6 @@ def _sparse_linalg(xp):
         import scipy.sparse.linalg as la
     return la
 
-#: relative residual (2-norm, Jacobi-preconditioned) of the semi-implicit momentum solve
-IMPLICIT_TOLERANCE = 1e-8
-
 
 @dataclass
 class Diagnostics:
@@ -367,7 +364,7 @@ class GasSolver:
         solves the Jacobi-preconditioned system (I - M) u* = J(0), here by restarted
         GMRES (scipy.sparse.linalg, cupyx on the GPU) with the sweep as its
         matrix-free product, started from one sweep from u, to a relative residual of
-        IMPLICIT_TOLERANCE or ``implicit_sweeps`` products.  (Plain Jacobi contracts by
+        ``implicit_tolerance`` or ``implicit_sweeps`` products.  (Plain Jacobi contracts by
         only C/(1 + C) per sweep at a Courant number C.)"""
         be, xp, n = self.backend, self.backend.xp, self.grid.n_face_threads
         momentum_predictor(be, n, w=self.vel, vel_star=self.vel_star, mode=1, **kw)
@@ -391,7 +388,7 @@ class GasSolver:
         size = int(self.vel.shape[0])
         op = la.LinearOperator((size, size), matvec=product, dtype=self.vel.dtype)
         restart = min(20, self.model.implicit_sweeps)
-        x, _ = la.gmres(op, c0, x0=self.vel_star.copy(), rtol=IMPLICIT_TOLERANCE, atol=0.0,
+        x, _ = la.gmres(op, c0, x0=self.vel_star.copy(), rtol=self.model.implicit_tolerance, atol=0.0,
                         restart=restart, maxiter=max(1, self.model.implicit_sweeps // restart))
         xp.copyto(self.vel_star, x.ravel())
 

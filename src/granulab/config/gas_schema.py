@@ -78,6 +78,9 @@ class GasNumerics(Strict):
                                 description="semi_implicit: target Courant number of the "
                                             "automatic gas time step (accuracy, not "
                                             "stability, bounds it) [-]")
+    implicit_tolerance: float = Field(1e-4, ge=1e-12, le=1e-2,
+                                      description="semi_implicit: relative residual of the "
+                                                  "momentum system (Jacobi-preconditioned) [-]")
     implicit_sweeps: int = Field(30, ge=1, le=1000,
                                  description="semi_implicit: most Jacobi sweeps of the momentum "
                                              "system per gas step [-]")
