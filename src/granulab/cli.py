@@ -370,13 +370,16 @@ def scale_borner(n_p: float = typer.Option(..., "--n-p", help="original particle
                  u: Optional[float] = typer.Option(None, help="gas velocity [m/s] (for Re)"),
                  d_droplet: Optional[float] = typer.Option(None, help="droplet diameter [m]"),
                  rho_droplet: Optional[float] = typer.Option(None, help="droplet density [kg/m^3]"),
-                 spray_mass_flow: Optional[float] = typer.Option(None, help="spray rate [kg/s]")):
+                 spray_mass_flow: Optional[float] = typer.Option(None, help="spray rate [kg/s]"),
+                 conserve: str = typer.Option("mass", help="what fixes d_p2: mass (004 eq (11)) "
+                                              "or solids_volume (the fixed-bed height)")):
     """Börner et al. (004 eqs (7)-(17)): keep bed mass, Ar, Re; droplets scaled too."""
     from .scaling import borner_scaling
 
     try:
         res = borner_scaling(n_p, d_p, rho_p, rho_g, nu_g, n_p_scaled, u=u, d_droplet=d_droplet,
-                             rho_droplet=rho_droplet, spray_mass_flow=spray_mass_flow)
+                             rho_droplet=rho_droplet, spray_mass_flow=spray_mass_flow,
+                             conserve=conserve)
     except ValueError as err:
         _fail(str(err), EXIT_BAD_INPUT)
     _print_rows("Börner et al. similarity scaling (004 eqs (7)-(17))", res.table())

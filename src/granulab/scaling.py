@@ -33,8 +33,8 @@ from granulab.coupling.drag import (
 from granulab.errors import CaseError
 
 __all__ = [
-    "BornerScaling", "DropletSystem", "LinkScaling", "ParticleSystem", "ScalingError",
-    "borner_scaling", "link_scaling",
+    "BORNER_CONSERVE", "BornerScaling", "DropletSystem", "LinkScaling", "ParticleSystem",
+    "ScalingError", "borner_scaling", "fixed_bed_height", "link_scaling",
 ]
 
 Row = tuple[str, float, float, str]
@@ -269,17 +269,57 @@ class BornerScaling:
         return rows
 
 
+def fixed_bed_height(solids_volume: float, area: float, packing: float) -> float:
+    """Height [m] of a fixed bed of ``solids_volume`` [m^3] over the cross-section ``area``
+    [m^2] at the solid fraction ``packing`` [-]: ``h = V_s / (A phi)``."""
+    V = _positive("solids_volume", solids_volume, "m^3")
+    A = _positive("area", area, "m^2")
+    phi = _positive("packing", packing)
+    if phi >= 1.0:
+        raise ScalingError(f"packing = {packing!r}; allowed: 0 < packing < 1")
+    return V / (A * phi)
+
+
+def _d2_mass(N1: float, N2: float, d1: float, rho1: float, rho_g: float) -> float:
+    """004 eq (11) (bed mass kept, eq (12)) with eq (15): ``N2 pi/6 (d1 drho1 d2^2 +
+    rho_g d2^3) = m_bed`` (drho1 = rho1 - rho_g), increasing in d2, solved by ``brentq``."""
+    m_bed = N1 * rho1 * math.pi / 6.0 * d1 ** 3
+    drho1 = rho1 - rho_g
+
+    def mass_residual(d2: float) -> float:
+        rho2 = d1 / d2 * drho1 + rho_g
+        return N2 * rho2 * math.pi / 6.0 * d2 ** 3 - m_bed
+
+    # at d_hi the rho_g term alone makes the residual >= 0
+    d_hi = math.sqrt(m_bed / (N2 * math.pi / 6.0 * d1 * drho1))
+    return brentq(mass_residual, 1e-6 * d_hi, d_hi, xtol=1e-15 * d_hi, rtol=1e-14, maxiter=500)
+
+
+def _d2_solids_volume(N1: float, N2: float, d1: float, rho1: float, rho_g: float) -> float:
+    """Solids volume (fixed-bed height) kept instead of eq (11): ``d2 = d1 (N1/N2)^(1/3)``."""
+    return d1 * (N1 / N2) ** (1.0 / 3.0)
+
+
+#: What fixes the scaled diameter in :func:`borner_scaling`: ``"mass"`` (004 eq (11), the
+#: paper's rule) or ``"solids_volume"`` (the fixed bed keeps its height; the only reading
+#: that fits seed 004's 100 000 particles into its vessel, see tests/test_seed004_cases.py).
+BORNER_CONSERVE = {"mass": _d2_mass, "solids_volume": _d2_solids_volume}
+
+
 def borner_scaling(N_p: float, d_p: float, rho_p: float, rho_g: float, nu_g: float,
                    N_p_scaled: float, *, u: float | None = None, eps_g: float = 1.0,
                    d_droplet: float | None = None, rho_droplet: float | None = None,
-                   spray_mass_flow: float | None = None,
+                   spray_mass_flow: float | None = None, conserve: str = "mass",
                    g: float = STANDARD_GRAVITY) -> BornerScaling:
     """Reduce the particle number to ``N_p_scaled`` keeping bed mass, ``Ar`` and ``Re`` (004).
 
     Solves 004 eq (11) ``d_p2 = (6 m_bed / (pi rho_p2 N_p2))^(1/3)`` together with
     eq (15) ``rho_p2 = (d_p/d_p2)(rho_p - rho_g) + rho_g`` (eq (13) with eq (14)) for
     ``d_p2`` (scipy ``brentq`` on the resulting cubic), then eq (14)
-    ``nu_g2 = (d_p2/d_p) nu_g``.  Droplets (``d_droplet``, ``rho_droplet`` given):
+    ``nu_g2 = (d_p2/d_p) nu_g``.  ``conserve = "solids_volume"`` replaces eq (11) by an
+    unchanged solids volume ``d_p2 = d_p (N_p/N_p2)^(1/3)`` (eqs (13)-(17) unchanged: Ar
+    and Re are still kept, the bed mass falls by ``d_p/d_p2``); keys of
+    :data:`BORNER_CONSERVE`.  Droplets (``d_droplet``, ``rho_droplet`` given):
     eq (16) ``d_d2 = d_d1 nu_g2/nu_g1`` and eq (17)
     ``rho_d2 = Ar_d nu_g2^2 rho_g / (d_d2^3 g) + rho_g`` with the droplet Archimedes number
     of the original system.  With ``spray_mass_flow`` [kg/s] the droplet rates of both
@@ -299,18 +339,11 @@ def borner_scaling(N_p: float, d_p: float, rho_p: float, rho_g: float, nu_g: flo
     if u is not None:
         u = _positive("u", u, "m/s")
     _denser(rho1, rho_g)
+    if conserve not in BORNER_CONSERVE:
+        raise ScalingError(f"conserve = {conserve!r}; allowed: {', '.join(BORNER_CONSERVE)}")
     original = ParticleSystem(d1, rho1, rho_g, nu1, N1, g)
-    m_bed = original.bed_mass
     drho1 = rho1 - rho_g
-
-    def mass_residual(d2: float) -> float:
-        rho2 = d1 / d2 * drho1 + rho_g
-        return N2 * rho2 * math.pi / 6.0 * d2 ** 3 - m_bed
-
-    # N2 pi/6 (d1 drho1 d2^2 + rho_g d2^3) = m_bed: increasing in d2; at d_hi the rho_g
-    # term alone makes the residual >= 0.
-    d_hi = math.sqrt(m_bed / (N2 * math.pi / 6.0 * d1 * drho1))
-    d2 = brentq(mass_residual, 1e-6 * d_hi, d_hi, xtol=1e-15 * d_hi, rtol=1e-14, maxiter=500)
+    d2 = BORNER_CONSERVE[conserve](N1, N2, d1, rho1, rho_g)
     nu2 = d2 / d1 * nu1                      # 004 eq (14)
     rho2 = d1 / d2 * drho1 + rho_g           # 004 eq (15)
     scaled = ParticleSystem(d2, rho2, rho_g, nu2, N2, g)

@@ -7,8 +7,9 @@ the report shows it.  Sections:
 
 * ``spray_zone``: seed 004 table 4 -- mean / max residence time per pass, re-circulation
   and drying-zone time, mean solid volume fraction, mean / max crossing length, mean /
-  max particle velocity in the zone, Weibull (a, b) of the residence times (004 eq
-  (18)); plus the distributions (q0 of tau and l) for the figures;
+  max particle velocity in the zone and mean speed outside it (v_(1-alpha)), Weibull
+  (a, b) of the residence times (004 eq (18)); plus the distributions (q0 of tau and l)
+  for the figures;
 * ``accumulated``: the passive-scalar residence time of seed 002 (per snapshot: the
   fraction of particles that never entered, mean and CoV of the accumulated time);
 * ``compartments``: counts, transfers per second and collision frequencies (002 §4.1.3);
@@ -31,7 +32,7 @@ import numpy as np
 
 from ..io import ANALYSIS_FILE, RESULTS_FILE_NAME, atomic_write_text
 from .fits import gumbel_fit, number_density, weibull_pdf
-from .residence import crossing_lengths, pass_statistics, residence_times
+from .residence import PASS_TABLE_KEYS, crossing_lengths, pass_statistics, residence_times
 
 
 
@@ -51,27 +52,58 @@ def _clean(obj):
     return obj
 
 
-def _series_mean(series: dict, col: str, t_from: float) -> float:
+def _series_window(series: dict, col: str, t_from: float, t_to: float = math.inf) -> np.ndarray:
+    """The finite values of column ``col`` at times in [t_from, t_to] (empty if absent)."""
     if col not in series:
-        return math.nan
+        return np.zeros(0)
     t, y = np.asarray(series["time"]), np.asarray(series[col], dtype=float)
-    sel = (t >= t_from) & np.isfinite(y)
-    return float(np.mean(y[sel])) if sel.any() else math.nan
+    return y[(t >= t_from) & (t <= t_to) & np.isfinite(y)]
 
 
-def _series_max(series: dict, col: str) -> float:
-    if col not in series:
-        return math.nan
-    y = np.asarray(series[col], dtype=float)
-    y = y[np.isfinite(y)]
+def _series_mean(series: dict, col: str, t_from: float, t_to: float = math.inf) -> float:
+    y = _series_window(series, col, t_from, t_to)
+    return float(np.mean(y)) if y.size else math.nan
+
+
+def _series_max(series: dict, col: str, t_from: float = -math.inf, t_to: float = math.inf) -> float:
+    y = _series_window(series, col, t_from, t_to)
     return float(np.max(y)) if y.size else math.nan
+
+
+def outside_zone_speed(series: dict, t_from: float, t_to: float = math.inf) -> float:
+    """Mean particle speed outside the spray zone, 004 table 4's "mean particle velocity in
+    the fluidised bed v_(1-alpha)" [m/s], from the stats rows in [t_from, t_to]: per row
+    ``(N <|v|> - k <|v|>_zone) / (N - k)`` (N ``particles``, ``mean_speed``; k
+    ``spray_zone_particles``, ``spray_zone_mean_speed``), averaged over the rows."""
+    need = ("time", "particles", "mean_speed", "spray_zone_particles", "spray_zone_mean_speed")
+    if any(c not in series for c in need):
+        return math.nan
+    t = np.asarray(series["time"], float)
+    n, vm = np.asarray(series["particles"], float), np.asarray(series["mean_speed"], float)
+    k, vz = np.asarray(series["spray_zone_particles"], float), np.asarray(series["spray_zone_mean_speed"], float)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        v_out = (n * vm - np.where(k > 0, k * vz, 0.0)) / (n - k)
+    sel = (t >= t_from) & (t <= t_to) & (n > k) & np.isfinite(v_out)
+    return float(np.mean(v_out[sel])) if sel.any() else math.nan
+
+
+def window_passes(passes: dict, t_from: float, t_to: float) -> dict:
+    """The passes of a pass table that enter at or after ``t_from`` and leave at or before
+    ``t_to`` [s] (the pass-table keys only)."""
+    if not len(passes.get("pid", ())):
+        return {}
+    t_in, t_out = np.asarray(passes["t_in"], float), np.asarray(passes["t_out"], float)
+    sel = (t_in >= t_from) & (t_out <= t_to)
+    return {k: np.asarray(passes[k])[sel] for k in PASS_TABLE_KEYS}
 
 
 def spray_zone_statistics(passes: dict, series: dict, t0: float, t1: float,
                           n_particles: int, bins: int = 30) -> dict:
-    """Seed 004 table 4 from the pass table and the stats series over [t0, t1] [s]."""
+    """Seed 004 table 4 from the pass table and the stats series over the window [t0, t1]
+    [s]: the passes entering and leaving within it, the stats rows within it."""
     duration = max(t1 - t0, 1e-300)
-    out: dict = {"duration": duration}
+    out: dict = {"duration": duration, "t_from": t0, "t_to": t1}
+    passes = window_passes(passes, t0, t1)
     if len(passes.get("pid", ())):
         out.update(pass_statistics(passes, duration, max(n_particles, 1)))
         tau, length = residence_times(passes), crossing_lengths(passes)
@@ -85,10 +117,11 @@ def spray_zone_statistics(passes: dict, series: dict, t0: float, t1: float,
                                                        out["weibull_a"], out["weibull_b"])}
     else:
         out["n_passes"] = 0
-    out["solid_fraction_mean"] = _series_mean(series, "spray_zone_solid_fraction", t0)
-    out["particles_in_zone_mean"] = _series_mean(series, "spray_zone_particles", t0)
-    out["velocity_mean"] = _series_mean(series, "spray_zone_mean_speed", t0)
-    out["velocity_max"] = _series_max(series, "spray_zone_max_speed")
+    out["solid_fraction_mean"] = _series_mean(series, "spray_zone_solid_fraction", t0, t1)
+    out["particles_in_zone_mean"] = _series_mean(series, "spray_zone_particles", t0, t1)
+    out["velocity_mean"] = _series_mean(series, "spray_zone_mean_speed", t0, t1)
+    out["velocity_max"] = _series_max(series, "spray_zone_max_speed", t0, t1)
+    out["velocity_outside_mean"] = outside_zone_speed(series, t0, t1)
     return out
 
 

@@ -40,6 +40,7 @@ def spray_zone_rows(data: dict) -> list[tuple[str, str]]:
         ("mean particles in the zone", _f(z.get("particles_in_zone_mean"))),
         ("mean particle velocity in the zone v̄_α", _f(z.get("velocity_mean"), "m/s")),
         ("max particle velocity in the zone v_α,max", _f(z.get("velocity_max"), "m/s")),
+        ("mean particle velocity outside the zone v̄_1−α", _f(z.get("velocity_outside_mean"), "m/s")),
     ]
     io = z.get("inside_outside")
     if io:
