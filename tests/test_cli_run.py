@@ -161,6 +161,9 @@ def test_interrupted_run_resumes_bit_identically(tmp_path, sig):
 
 LIQUID_VARIANTS = {f"rotor/grohn_rotor_wet_{v}" for v in
                    ("b_5vol", "c_low_tension", "d_high_viscosity", "e_coating")}
+# seed 004 at 3 u_mf: the 2 u_mf case with another gas velocity and spray-zone polygon
+# (tests/test_seed004_cases.py checks both); name-checked, not a second 65 892-cell gas build
+VELOCITY_VARIANTS = {"top_spray/borner_top_spray_3umf"}
 
 
 @pytest.mark.parametrize("name", [p.relative_to(CASES_DIR).with_suffix("").as_posix()
@@ -172,7 +175,7 @@ def test_every_shipped_case_runs_a_few_steps(tmp_path, name):
     from granulab.simulation import Simulation
 
     case = load_case(CASES_DIR / f"{name}.toml")
-    if name in LIQUID_VARIANTS:
+    if name in LIQUID_VARIANTS | VELOCITY_VARIANTS:
         # seed 001 cases (b)-(e) are case (a) with other liquid values: every name check
         # (granulab check), not a second 243 670-cell gas build each (CI time)
         check_case(case)
