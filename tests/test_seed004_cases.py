@@ -74,6 +74,7 @@ def test_case_values_are_borner_scalings(case):
     assert c.gas.numerics.time_scheme == "semi_implicit"
     assert c.coupling.substeps * c.run.dt == pytest.approx(2e-4, rel=1e-12)
     assert c.gas.numerics.dt_max == 2e-4
+    assert c.spray.deposit_every == c.coupling.substeps           # droplets once per gas step
     # gas cells >= (10 pi / 6)^(1/3) d_p = 1.74 d_p (003: a cell holds >= 10 particle volumes)
     h = (np.asarray(c.domain.hi) - np.asarray(c.domain.lo)) / np.asarray(c.gas.cells)
     assert h.min() >= (10 * math.pi / 6) ** (1 / 3) * s.d_p

@@ -79,7 +79,7 @@ def measured_row(stats: dict) -> dict:
     pass_rate, alpha (Little's law), alpha_count (time-mean particles in the zone / N_p),
     eps_p_zone (volumetric solid fraction in the zone), l_alpha_mean/max, velocity_mean/max,
     velocity_outside_mean, weibull_a/b, n_passes, duration."""
-    n = stats.get("n_particles")
+    n = stats.get("n_particles")      # spray_zone_statistics always sets it
 
     def g(key):
         v = stats.get(key)
@@ -141,10 +141,23 @@ def table4(measured: dict[str, dict]) -> list[dict]:
     return rows
 
 
-def _fmt(v: float, pct: bool = False) -> str:
+def _fmt(v: float, pct: bool = False, signed: bool = True) -> str:
     if v is None or not math.isfinite(v):
         return "–"
-    return f"{100 * v:+.1f} %" if pct else f"{v:.4g}"
+    if pct:
+        return f"{100 * v:+.1f} %" if signed else f"{100 * v:.1f} %"
+    return f"{v:.4g}"
+
+
+def _strict(obj):
+    """NaN -> None, recursively (strict JSON)."""
+    if isinstance(obj, dict):
+        return {k: _strict(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_strict(v) for v in obj]
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    return obj
 
 
 def markdown(measured: dict[str, dict], window: dict) -> str:
@@ -156,7 +169,7 @@ def markdown(measured: dict[str, dict], window: dict) -> str:
     for r in table5(measured):
         out.append(f"| {r['velocity']} | {r['param']} | {_fmt(r['ours'])} | {_fmt(r['paper_sim'])} | "
                    f"{_fmt(r['experiment'])} | {_fmt(r['diff_to_exp'], True)} | "
-                   f"{_fmt(r['diff_004_convention'], True)} | {_fmt(r['paper_diff'], True)} | "
+                   f"{_fmt(r['diff_004_convention'], True, False)} | {_fmt(r['paper_diff'], True, False)} | "
                    f"{_fmt(r['diff_to_paper_sim'], True)} |")
     vels = [v for v in ("2umf", "3umf") if v in measured]
     out += ["", "| table 4 | unit | " + " | ".join(f"ours {v} | 004 {v} | diff" for v in vels) + " |",
@@ -228,7 +241,7 @@ def main(argv=None) -> None:
     doc = {"window": window, "results": {v: str(d) for v, d in dirs.items()}, "measured": measured,
            "table5": table5(measured), "table4": table4(measured), "paper_table4": PAPER_TABLE4,
            "experiment": EXPERIMENT}
-    atomic_write_text(a.json, json.dumps(doc, indent=1, default=lambda o: None if o != o else o) + "\n")
+    atomic_write_text(a.json, json.dumps(_strict(doc), indent=1, allow_nan=False) + "\n")
 
 
 if __name__ == "__main__":

@@ -102,7 +102,7 @@ def spray_zone_statistics(passes: dict, series: dict, t0: float, t1: float,
     """Seed 004 table 4 from the pass table and the stats series over the window [t0, t1]
     [s]: the passes entering and leaving within it, the stats rows within it."""
     duration = max(t1 - t0, 1e-300)
-    out: dict = {"duration": duration, "t_from": t0, "t_to": t1}
+    out: dict = {"duration": duration, "t_from": t0, "t_to": t1, "n_particles": int(n_particles)}
     passes = window_passes(passes, t0, t1)
     if len(passes.get("pid", ())):
         out.update(pass_statistics(passes, duration, max(n_particles, 1)))
