@@ -252,3 +252,14 @@ def test_table_builder_on_synthetic_passes():
     md = seed004.markdown({"2umf": m}, {"t_from": 0.5, "t_to": 9.5})
     assert "| 2umf | tau_alpha_mean | 0.105 | 0.0524 | 0.0412 | +154.9 % |" in md
     assert md.count("\n|") >= 2 + 4 + 13
+
+
+def test_bad_scaling_input_names_the_value_and_what_is_allowed():
+    from granulab.scaling import ScalingError
+
+    with pytest.raises(ScalingError, match=r"conserve = 'volume'; allowed: mass, solids_volume"):
+        borner_scaling(N1, D1, RHO1, RHO_G, MU1 / RHO_G, N2, conserve="volume")
+    with pytest.raises(ScalingError, match=r"packing = 1.2; allowed: 0 < packing < 1"):
+        fixed_bed_height(0.01, AREA, 1.2)
+    with pytest.raises(ScalingError, match=r"area = -1"):
+        fixed_bed_height(0.01, -1.0, 0.6)
