@@ -18,9 +18,11 @@ from granulab.geometry.regions import BoxRegion
 RHO_P = 2500.0  # dem_setup's particle density [kg/m^3]
 
 
-def _coupled(positions, d, grid, boundaries=(), settings=None, dt=2e-4, fixed=False):
+def _coupled(positions, d, grid, boundaries=(), settings=None, dt=2e-4, fixed=False,
+             time_scheme="ab2"):
     be = get_backend("cpu")
-    gas = GasSolver(GasModel(grid, boundaries=list(boundaries), transport_scalars=False), be)
+    gas = GasSolver(GasModel(grid, boundaries=list(boundaries), transport_scalars=False,
+                             time_scheme=time_scheme), be)
     model, st, dem = make_system(positions, d / 2, gravity=(0, 0, -9.81), domain=1.0)
     model.domain_lo[:] = grid.origin
     model.domain_hi[:] = grid.upper
@@ -32,17 +34,20 @@ def _coupled(positions, d, grid, boundaries=(), settings=None, dt=2e-4, fixed=Fa
     return gas, st, dem, cp
 
 
-@pytest.mark.parametrize("drag", ["schiller_naumann", "di_felice"])
-def test_single_particle_reaches_the_closures_terminal_velocity(drag):
+@pytest.mark.parametrize("drag, time_scheme", [("schiller_naumann", "ab2"), ("di_felice", "ab2"),
+                                               ("di_felice", "semi_implicit")])
+def test_single_particle_reaches_the_closures_terminal_velocity(drag, time_scheme):
     # A 100 um glass bead falls from rest through still air in a closed 3 x 3 x 30 cm
     # column of 5 mm cells (V_p / V_cell = 4e-6).  After 0.5 s (8 relaxation times) its
     # velocity is the terminal velocity of the closure: weight - buoyancy (from the
     # discrete hydrostatic pressure gradient, -V_p grad p) = beta_p u_t.  The bead's
-    # back-coupling accelerates the gas in its cell by ~1e-3 u_t; measured 0.07-0.08 %.
+    # back-coupling accelerates the gas in its cell by ~1e-3 u_t; measured 0.07-0.08 %
+    # (Di Felice +0.083 %), and +0.087 % with the semi-implicit gas step (issue 16).
     d, H = 1e-4, 0.3
     grid = StaggeredGrid.from_bounds([0, 0, 0], [0.03, 0.03, H], (6, 6, 60))
     gas, st, dem, cp = _coupled([[0.0151, 0.0149, H - 0.01]], d, grid,
-                                settings=CouplingSettings(drag=drag, substeps=10))
+                                settings=CouplingSettings(drag=drag, substeps=10),
+                                time_scheme=time_scheme)
     for k in range(2500):
         if cp.due(k):
             cp.exchange(k)
@@ -59,8 +64,9 @@ def _ergun_bed():
     return d, L, bed, pos
 
 
-@pytest.mark.parametrize("void_fraction", ["divided", "centre"])
-def test_fixed_packed_bed_reproduces_ergun(void_fraction):
+@pytest.mark.parametrize("void_fraction, time_scheme", [("divided", "ab2"), ("centre", "ab2"),
+                                                        ("divided", "semi_implicit")])
+def test_fixed_packed_bed_reproduces_ergun(void_fraction, time_scheme):
     # Air through a fixed random bed (3000 beads of 1.5 mm, eps ~ 0.72) in a 2 x 2 x 8 cm
     # column, 4 mm cells, Gidaspow drag (its Ergun branch, 003 eq (7)).  Steady state:
     # the pressure gradient in the bed (least squares over the cells 6 mm from its ends,
@@ -71,14 +77,17 @@ def test_fixed_packed_bed_reproduces_ergun(void_fraction):
     # at every jump of eps (cfd/momentum.py jump_pressure_fraction), the bed's gradient
     # is that of the scatter, not Ergun at the mean eps: +3.1, +2.4, +1.6 % measured,
     # against +3.5, +3.0, +2.7 % for the cells' Ergun gradients in series along z and the
-    # 25 columns in parallel (Ergun's (1 - eps)^2/eps^3 is convex).
+    # 25 columns in parallel (Ergun's (1 - eps)^2/eps^3 is convex).  The semi-implicit
+    # gas step (issue 16) has the explicit scheme's steady state: the same numbers
+    # (+1.746 / +1.450 / +1.109 % both, equal to 1e-9).
     d, L, bed, pos = _ergun_bed()
     for U in (0.1, 0.3, 0.6):
         grid = StaggeredGrid.from_bounds([0, 0, 0], [L, L, 0.08], (5, 5, 20))
         gas, st, dem, cp = _coupled(pos, d, grid, [InletZone("in", "z-", velocity=U),
                                                    Outlet("out", "z+")],
                                     CouplingSettings(drag="gidaspow", void_fraction=void_fraction,
-                                                     substeps=20), dt=1e-4, fixed=True)
+                                                     substeps=20), dt=1e-4, fixed=True,
+                                    time_scheme=time_scheme)
         k = 0
         for _ in range(300):  # 0.6 s of gas time: steady
             cp.exchange(k)

@@ -121,7 +121,8 @@ def test_seed_inconsistency_the_mass_kept_bed_does_not_fit_the_vessel():
     assert h_printed == pytest.approx(0.3358, rel=1e-3) and h_printed > NOZZLE_H
     assert v_printed * 289.0 == pytest.approx(4.117, rel=1e-3)
     mu_p = 4.92e-5
-    assert archimedes_number(0.00648, 289.0, RHO_G, mu_p) / archimedes_number(D1, RHO1, RHO_G, MU1) == pytest.approx(1.711, abs=2e-3)
+    ar_ratio = archimedes_number(0.00648, 289.0, RHO_G, mu_p) / archimedes_number(D1, RHO1, RHO_G, MU1)
+    assert ar_ratio == pytest.approx(1.711, abs=2e-3)
     assert (0.00648 / mu_p) / (D1 / MU1) == pytest.approx(1.310, abs=2e-3)
     # the reading the cases use: solids volume kept, the fixed bed stays 150 mm
     assert fixed_bed_height(vol.scaled.solids_volume, AREA, phi) == pytest.approx(FIXED_BED_H, rel=1e-12)

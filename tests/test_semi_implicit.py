@@ -109,9 +109,9 @@ def test_jet_against_the_explicit_step_at_the_chosen_time_step():
 
 def test_momentum_solve_tolerance_is_far_below_the_time_error():
     # implicit_tolerance (default 1e-4) against a 1e-8 solve on the same jet: the field
-    # moves by 4.6e-4 relative (measured), 1 % of the scheme's 5.2 % time error against
-    # AB2, with about half the momentum sweeps (7.3 instead of 15 a step); 1e-2 would
-    # move it by 4.4e-2, comparable with the time error itself.
+    # moves by 7.2e-4 relative (measured), 1.4 % of the scheme's 5.2 % time error against
+    # AB2, with less than half the momentum sweeps (6.8 instead of 14.7 a step); 1e-2
+    # would move it by 6.1e-2, more than the time error itself.
     T = 0.02
     tight, n_tight, _ = _jet("semi_implicit", T, implicit_tolerance=1e-8)
     loose, n_loose, _ = _jet("semi_implicit", T)

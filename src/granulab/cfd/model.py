@@ -87,10 +87,11 @@ class GasModel:
     implicit_cfl : target Courant number of 'semi_implicit' (0 < . <= 50)
     implicit_sweeps : most Jacobi sweeps of its momentum system per step
     implicit_tolerance : relative (Jacobi-preconditioned 2-norm) residual of that system
-        (1e-12 .. 1e-2).  Default 1e-4: on the nozzle jet of tests/test_semi_implicit.py
-        at C = 2 it moves the velocity field by 4.6e-4 (relative L2) from the 1e-8 solve,
-        1 % of the scheme's own time error there (5.2 % against AB2), with 7.3 instead of
-        15 sweeps a step; 1e-3 moves it by 4.9e-3 (10 %), 1e-2 by 4.4e-2 (error 7.9 %).
+        relative to |u*| (2-norms, 1e-12 .. 1e-2).  Default 1e-4: on the nozzle jet of
+        tests/test_semi_implicit.py at C = 2 it moves the velocity field by 7.2e-4
+        (relative L2) from the 1e-8 solve, 1.4 % of the scheme's own time error there
+        (5.2 % against AB2), with 6.8 instead of 14.7 sweeps a step; 1e-3 moves it by
+        5.8e-3 (11 %), 1e-2 by 6.1e-2 (error 9.2 %).
     cfl_abort : a step whose Courant number exceeds this raises CFDDivergenceError
         ('semi_implicit': this times implicit_cfl / cfl)
     dt_max : upper bound of the automatic time step [s]

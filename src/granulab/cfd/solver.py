@@ -361,11 +361,14 @@ class GasSolver:
         """u* of the semi-implicit momentum system (cfd/momentum.py).
 
         The momentum kernel's Jacobi sweep is the affine map J(w) = M w + J(0); u*
-        solves the Jacobi-preconditioned system (I - M) u* = J(0), here by restarted
-        GMRES (scipy.sparse.linalg, cupyx on the GPU) with the sweep as its
-        matrix-free product, started from one sweep from u, to a relative residual of
-        ``implicit_tolerance`` or ``implicit_sweeps`` products.  (Plain Jacobi contracts by
-        only C/(1 + C) per sweep at a Courant number C.)"""
+        solves the Jacobi-preconditioned system (I - M) u* = J(0).  With u1 = J(u) (the
+        first sweep from the old velocity) and u* = u1 + δ, δ solves
+        (I - M) δ = J(u1) - u1 with M x = J(u1 + x) - J(u1), so that no sweep is spent
+        on J(0) and the Krylov solve starts from δ = 0 (scipy then skips its product).
+        Solved by restarted GMRES (scipy.sparse.linalg, cupyx on the GPU) with the sweep
+        as its matrix-free product, to a residual of ``implicit_tolerance`` times |u1|
+        (2-norms) or ``implicit_sweeps`` products.  (Plain Jacobi contracts by only
+        C/(1 + C) per sweep at a Courant number C.)"""
         be, xp, n = self.backend, self.backend.xp, self.grid.n_face_threads
         momentum_predictor(be, n, w=self.vel, vel_star=self.vel_star, mode=1, **kw)
         self.momentum_sweeps = 1
@@ -375,22 +378,30 @@ class GasSolver:
             self._vel_iter = xp.zeros_like(self.vel)
         if self._vel_c0 is None:
             self._vel_c0 = xp.zeros_like(self.vel)
-        out, c0 = self._vel_iter, self._vel_c0
-        momentum_predictor(be, n, w=xp.zeros_like(self.vel), vel_star=c0, mode=2, **kw)
+        out, ju1 = self._vel_iter, self._vel_c0
+        u1 = self.vel_star.copy()
+        momentum_predictor(be, n, w=u1, vel_star=ju1, mode=2, **kw)
+        self.momentum_sweeps += 1
+        rhs = ju1 - u1
+        scale = float(xp.linalg.norm(u1))
 
         def product(x):
-            x = xp.ascontiguousarray(x.ravel())
-            momentum_predictor(be, n, w=x, vel_star=out, mode=2, **kw)
+            w = u1 + x.ravel()
+            momentum_predictor(be, n, w=w, vel_star=out, mode=2, **kw)
             self.momentum_sweeps += 1
-            return x - out + c0
+            return x.ravel() - (out - ju1)
 
         la = _sparse_linalg(xp)
         size = int(self.vel.shape[0])
         op = la.LinearOperator((size, size), matvec=product, dtype=self.vel.dtype)
         restart = min(20, self.model.implicit_sweeps)
-        x, _ = la.gmres(op, c0, x0=self.vel_star.copy(), rtol=self.model.implicit_tolerance, atol=0.0,
-                        restart=restart, maxiter=max(1, self.model.implicit_sweeps // restart))
-        xp.copyto(self.vel_star, x.ravel())
+        left = max(1, self.model.implicit_sweeps - 1)
+        atol = self.model.implicit_tolerance * scale
+        if not float(xp.linalg.norm(rhs)) <= atol:
+            x, _ = la.gmres(op, rhs, rtol=0.0, atol=atol, restart=min(restart, left),
+                            maxiter=max(1, left // restart))
+            u1 += x.ravel()
+        xp.copyto(self.vel_star, u1)
 
     def _scalar_substeps(self, dt: float, rate: float) -> int:
         """Explicit scalar sub-steps in a semi-implicit gas step of ``dt`` [s]: Courant
