@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 from scipy import ndimage
 
+from case_variant import case_with_numerics
 from granulab.config import load_case
 from granulab.io import ResultsStore
 
@@ -61,12 +62,16 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("results", nargs="?")
     ap.add_argument("--times", nargs="*", type=float, default=[0.2, 0.4, 0.6, 0.8, 1.0])
+    ap.add_argument("--time-scheme", default=None, help="run with this gas numerics.time_scheme "
+                    "(e.g. semi_implicit) instead of the case's")
     a = ap.parse_args()
     if a.results:
         out = Path(a.results)
     else:
-        out = Path("results/validation-bubbling")
+        out = Path("results/validation-bubbling" + (f"-{a.time_scheme}" if a.time_scheme else ""))
         case = Path(__file__).resolve().parents[1] / "cases" / "fluidisation" / "bubbling_pseudo2d.toml"
+        if a.time_scheme:
+            case = case_with_numerics(case, out, time_scheme=a.time_scheme)
         subprocess.run(["granulab", "run", str(case), "--out", str(out), "--overwrite"], check=True)
     case = load_case(out / "case.toml")
     lo, hi = np.array(case.domain.lo), np.array(case.domain.hi)

@@ -10,6 +10,7 @@ the plateau) reaches the plateau.  Reference: bed weight minus buoyancy over the
 area, and Wen & Yu (1966) U_mf for the particles (coupling/drag/fluidization.py).
 
     python validation/fluidisation_sweep.py [RESULTS_DIR]      # prints one JSON line
+    python validation/fluidisation_sweep.py --time-scheme semi_implicit
 """
 from __future__ import annotations
 
@@ -18,15 +19,22 @@ import subprocess
 import sys
 from pathlib import Path
 
+from case_variant import case_with_numerics
 from granulab.analysis.fluidisation import analyse_umf_sweep
 
 
 def main() -> None:
-    if len(sys.argv) > 1:
-        out = Path(sys.argv[1])
+    args = sys.argv[1:]
+    scheme = None
+    if args[:1] == ["--time-scheme"] and len(args) >= 2:
+        scheme, args = args[1], args[2:]
+    if args:
+        out = Path(args[0])
     else:
-        out = Path("results/validation-umf_sweep")
+        out = Path("results/validation-umf_sweep" + (f"-{scheme}" if scheme else ""))
         case = Path(__file__).resolve().parents[1] / "cases" / "fluidisation" / "umf_sweep.toml"
+        if scheme:
+            case = case_with_numerics(case, out, time_scheme=scheme)
         subprocess.run(["granulab", "run", str(case), "--out", str(out), "--overwrite"], check=True)
     print(json.dumps(analyse_umf_sweep(out, support_walls=("column[4]",))))
 
