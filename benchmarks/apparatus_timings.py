@@ -7,7 +7,7 @@ simulated second.  The first steps start from the inserted packing (not a develo
 fluidised state), so the figure is indicative: a fluidised bed has fewer contacts and
 the gas CFL may cut the coupling interval.
 
-    python benchmarks/apparatus_timings.py [--steps 400] [--small] [CASE ...]
+    python benchmarks/apparatus_timings.py [--steps 400] [--small] [--device cuda] [CASE ...]
 """
 from __future__ import annotations
 
@@ -36,6 +36,7 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=400)
     ap.add_argument("--small", action="store_true", help="the *_small cases instead of the seed-size ones")
     ap.add_argument("--threads", type=int, default=None)
+    ap.add_argument("--device", default="cpu", help="cpu | cuda | auto")
     ap.add_argument("--time-scheme", default=None,
                     help="gas numerics.time_scheme instead of the case's (e.g. semi_implicit)")
     ap.add_argument("names", nargs="*", help="case paths relative to the cases folder")
@@ -44,7 +45,7 @@ def main() -> None:
     for p in paths:
         t0 = time.perf_counter()
         try:
-            r = run_coupled_benchmark(p, steps=a.steps, device="cpu", threads=a.threads, warmup=20,
+            r = run_coupled_benchmark(p, steps=a.steps, device=a.device, threads=a.threads, warmup=20,
                                       time_scheme=a.time_scheme)
         except Exception as err:  # noqa: BLE001 - report and go on with the next case
             r = {"error": f"{type(err).__name__}: {err}"}
