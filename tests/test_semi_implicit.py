@@ -110,7 +110,7 @@ def test_jet_against_the_explicit_step_at_the_chosen_time_step():
 def test_momentum_solve_tolerance_is_far_below_the_time_error():
     # implicit_tolerance (default 1e-4) against a 1e-8 solve on the same jet: the field
     # moves by 7.2e-4 relative (measured), 1.4 % of the scheme's 5.2 % time error against
-    # AB2, with less than half the momentum sweeps (6.8 instead of 14.7 a step); 1e-2
+    # AB2, with less than half the momentum sweeps (5.8 instead of 13.7 a step); 1e-2
     # would move it by 6.1e-2, more than the time error itself.
     T = 0.02
     tight, n_tight, _ = _jet("semi_implicit", T, implicit_tolerance=1e-8)

@@ -90,7 +90,7 @@ class GasModel:
         relative to |u*| (2-norms, 1e-12 .. 1e-2).  Default 1e-4: on the nozzle jet of
         tests/test_semi_implicit.py at C = 2 it moves the velocity field by 7.2e-4
         (relative L2) from the 1e-8 solve, 1.4 % of the scheme's own time error there
-        (5.2 % against AB2), with 6.8 instead of 14.7 sweeps a step; 1e-3 moves it by
+        (5.2 % against AB2), with 5.8 instead of 13.7 sweeps a step; 1e-3 moves it by
         5.8e-3 (11 %), 1e-2 by 6.1e-2 (error 9.2 %).
     cfl_abort : a step whose Courant number exceeds this raises CFDDivergenceError
         ('semi_implicit': this times implicit_cfl / cfl)

@@ -19,6 +19,7 @@ from granulab.backend import Backend, get_backend
 
 from .boundary import InletZone
 from .grid import cell_centred_velocity
+from .krylov import gmres
 from .errors import CFDDivergenceError, CFDInputError, PressureSolveError
 from .model import GasModel
 from .momentum import continuity_balance, momentum_predictor, velocity_correction
@@ -28,15 +29,6 @@ from .stencil import FLUID, OUTLET, scheme_code
 from .turbulence import make_turbulence_model
 
 log = logging.getLogger(__name__)
-
-
-def _sparse_linalg(xp):
-    """scipy.sparse.linalg for NumPy arrays, cupyx.scipy.sparse.linalg for CuPy."""
-    if xp.__name__ == "cupy":
-        import cupyx.scipy.sparse.linalg as la
-    else:
-        import scipy.sparse.linalg as la
-    return la
 
 
 @dataclass
@@ -364,9 +356,9 @@ class GasSolver:
         solves the Jacobi-preconditioned system (I - M) u* = J(0).  With u1 = J(u) (the
         first sweep from the old velocity) and u* = u1 + δ, δ solves
         (I - M) δ = J(u1) - u1 with M x = J(u1 + x) - J(u1), so that no sweep is spent
-        on J(0) and the Krylov solve starts from δ = 0 (scipy then skips its product).
-        Solved by restarted GMRES (scipy.sparse.linalg, cupyx on the GPU) with the sweep
-        as its matrix-free product, to a residual of ``implicit_tolerance`` times |u1|
+        on J(0) and the Krylov solve starts from δ = 0.
+        Solved by restarted GMRES (:mod:`.krylov`, NumPy or CuPy) with the sweep as its
+        matrix-free product, to a residual of ``implicit_tolerance`` times |u1|
         (2-norms) or ``implicit_sweeps`` products.  (Plain Jacobi contracts by only
         C/(1 + C) per sweep at a Courant number C.)"""
         be, xp, n = self.backend, self.backend.xp, self.grid.n_face_threads
@@ -386,21 +378,14 @@ class GasSolver:
         scale = float(xp.linalg.norm(u1))
 
         def product(x):
-            w = u1 + x.ravel()
-            momentum_predictor(be, n, w=w, vel_star=out, mode=2, **kw)
+            momentum_predictor(be, n, w=u1 + x, vel_star=out, mode=2, **kw)
             self.momentum_sweeps += 1
-            return x.ravel() - (out - ju1)
+            return x - (out - ju1)
 
-        la = _sparse_linalg(xp)
-        size = int(self.vel.shape[0])
-        op = la.LinearOperator((size, size), matvec=product, dtype=self.vel.dtype)
-        restart = min(20, self.model.implicit_sweeps)
-        left = max(1, self.model.implicit_sweeps - 1)
         atol = self.model.implicit_tolerance * scale
-        if not float(xp.linalg.norm(rhs)) <= atol:
-            x, _ = la.gmres(op, rhs, rtol=0.0, atol=atol, restart=min(restart, left),
-                            maxiter=max(1, left // restart))
-            u1 += x.ravel()
+        left = max(1, self.model.implicit_sweeps - 1)
+        x, _, _ = gmres(product, rhs, xp, atol=atol, restart=min(20, left), max_products=left)
+        u1 += x
         xp.copyto(self.vel_star, u1)
 
     def _scalar_substeps(self, dt: float, rate: float) -> int:
