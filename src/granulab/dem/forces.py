@@ -88,7 +88,9 @@ def tally_wet_wall(wall_tally, i, wi, imp, v_imp, formed, u_form):
         wall_tally[i, wi, WT_BRIDGE_UIM] += u_form
 
 
-@kernel
+# the model ids are compile-time constants (GPU readiness, issue 16): one generated
+# kernel per (normal, tangential, rolling, cohesion), the other models' branches gone
+@kernel(constants=("models",))
 def dem_force_body(i, x, v, w, radius, mass, inertia, mat, force, torque, f_ext,
                    nbr_start, nbr_j, hist, touch, share, coll, pp, models, dt, gravity,
                    wall_type, wall_params, wall_kin, wall_mat, hist_w, slot_wall, wall_tally,
@@ -100,8 +102,8 @@ def dem_force_body(i, x, v, w, radius, mass, inertia, mat, force, torque, f_ext,
     Shapes: x, v, w, force, torque, f_ext (N, 3) or (0, 3) (no external force); radius, mass, inertia (N,); mat (N,)
     int32; nbr_start (N+1,) int64; nbr_j (M,) int32 (partners j > i); hist (M, H);
     touch (M,) int8; share (M, 6) [N, N m]; coll (N, COLL_WIDTH); pp (n_mat, n_mat,
-    PAIR_WIDTH); models (MODELS_WIDTH,) int32 [normal, tangential, rolling, cohesion]
-    (indices M_*); gravity (3,) [m/s^2];
+    PAIR_WIDTH); models: tuple of MODELS_WIDTH ints [normal, tangential, rolling, cohesion]
+    (indices M_*), a compile-time constant of the generated kernel; gravity (3,) [m/s^2];
     wall_type (n_w,) int32; wall_params (n_w, P); wall_kin (n_w, 9); wall_mat (n_w,)
     int32; wall contact history: slot_wall (N, KW) int32 (wall of each slot, -1 free),
     hist_w (N, KW, H) (KW = :data:`WALL_SLOTS`, or fewer walls); wall_tally (N, n_w,

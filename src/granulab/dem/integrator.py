@@ -38,9 +38,15 @@ def half_kick(i, v, w, force, torque, h, hr, coupled, drag_beta, u_gas):
 
 @kernel(light=True)
 def kick_drift_body(i, x, v, w, force, torque, mass, inertia, fixed, dt, x_ref, disp2,
-                    coupled, drag_beta, u_gas):
+                    coupled, drag_beta, u_gas, lim2, watch, stale):
     """First half kick of v and omega, drift of x by a full step, and the squared
-    displacement since the last neighbour rebuild (``disp2``, for the skin check)."""
+    displacement since the last neighbour rebuild (``disp2``, for the skin check).
+
+    ``watch`` != 0: the host skips this step's skin check on a bound
+    (:meth:`.solver.DEMSolver.needs_rebuild`); a particle whose disp2 exceeds ``lim2``
+    [m^2] (the check's (skin/2)^2) sets ``stale[0] = 1`` (1,) int32, the exact criterion
+    the host check would have applied.  Every writer stores the same value, so the race is
+    benign on CPU and GPU alike."""
     if fixed[i] == 0:
         half_kick(i, v, w, force, torque, 0.5 * dt / mass[i], 0.5 * dt / inertia[i], coupled,
                   drag_beta, u_gas)
@@ -49,7 +55,10 @@ def kick_drift_body(i, x, v, w, force, torque, mass, inertia, fixed, dt, x_ref, 
     dx = x[i, 0] - x_ref[i, 0]
     dy = x[i, 1] - x_ref[i, 1]
     dz = x[i, 2] - x_ref[i, 2]
-    disp2[i] = dx * dx + dy * dy + dz * dz
+    d2 = dx * dx + dy * dy + dz * dz
+    disp2[i] = d2
+    if watch != 0 and d2 > lim2:
+        stale[0] = 1
 
 
 @kernel(light=True)

@@ -181,6 +181,17 @@ class NeighborList:
         self.touch = xp.zeros(0, dtype=np.int8)
         self.x_ref = xp.zeros((n, 3))
         self._disp2 = xp.zeros(n)
+        # the skipped skin checks (DEMSolver.needs_rebuild): device flag set by the drift
+        # kernel, the host's displacement bound [m] and speed bound [m/s] (None: unknown,
+        # check exactly), the dt they hold for, steps skipped since the last exact check
+        self.stale = xp.zeros(1, dtype=np.int32)
+        self.disp_bound = 0.0
+        self.v_bound = None
+        self.check_dt = 0.0
+        self.since_check = 0
+        self.skip_check = False
+        self.checks_skipped = 0
+        self.exact_checks = 0
         self._key = None  # cell keys, held from build() to finish_build()
         self.build_incoming()
         self.valid = False

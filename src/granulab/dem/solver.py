@@ -3,6 +3,8 @@ advances one velocity-Verlet step (DESIGN.md principle 4: no I/O in the solver).
 from __future__ import annotations
 
 import logging
+import math
+import os
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -89,9 +91,15 @@ class DEMSolver:
         self.be = backend
         xp = backend.xp
         self.pp = xp.asarray(model.pp)
-        ids = np.array(model.model_ids, dtype=np.int32)
-        assert ids.shape == (MODELS_WIDTH,)
-        self.models = xp.asarray(ids)
+        ids = tuple(int(m) for m in model.model_ids)
+        assert len(ids) == MODELS_WIDTH
+        #: the force kernel's model ids, a compile-time constant of its generated source
+        self.models = ids
+        #: at most this many steps from one exact (host-read) skin check to the next; the
+        #: steps between are skipped on a proven bound (:meth:`needs_rebuild`).  1 = every
+        #: step (the CPU default: a host read is free there); GPUs skip up to 7 of 8
+        self.check_every = max(1, int(os.environ.get(
+            "GRANULAB_REBUILD_CHECK_EVERY", "1" if backend.name == "cpu" else "8")))
         self.reach = model.reach
         self.gravity = xp.asarray(np.asarray(model.gravity, dtype=np.float64))
         self._upload_walls()
@@ -170,6 +178,8 @@ class DEMSolver:
         if resort:
             state.permute(order)
         nl.finish_build(state.x, state.radius, order, resort)
+        nl.disp_bound = 0.0  # x_ref = x now; the speed bound of this step's check stays
+        nl.since_check = 0
         self.update_wall_mask(state)
 
     def update_wall_mask(self, state: ParticleState) -> None:
@@ -222,8 +232,84 @@ class DEMSolver:
     def needs_rebuild(self, state: ParticleState) -> bool:
         """After the drift: does the contact list need a rebuild (a particle moved more
         than skin/2)?  The decomposition layer (:mod:`granulab.parallel`) overrides this
-        to decide for all ranks together."""
-        return state.contacts.needs_rebuild(state.x, disp2_ready=True)
+        to decide for all ranks together.
+
+        With :attr:`check_every` > 1 the host reads the displacements only on the steps
+        it cannot prove safe (GPU readiness: no host synchronisation on the others).
+        Why no contact is missed -- the decision is the every-step check's at every step:
+
+        * an exact check at step s reads D = max_i |x_i - x_ref_i|, V = max_i |v_i|
+          (v at t + dt/2) and A = max_i |F_i| / m_i, and sets the speed bound
+          v_b = 2 (V + A k dt), k = check_every;
+        * each later step may be skipped while D + sum(dt) v_b <= skin/2 and at most
+          k - 1 in a row.  If every particle's drift speed stays below v_b (the premise),
+          each displacement stays below skin/2 (triangle inequality), so the every-step
+          check would not rebuild there either: the same rebuild steps, the same list,
+          bit-identical results;
+        * the premise is not trusted: on a skipped step the drift kernel evaluates the
+          exact criterion disp2 > (skin/2)^2 per particle and sets a device flag
+          (:func:`.integrator.kick_drift_body`); the next exact check reads it with D,
+          and a set flag (a rebuild the every-step check would have made) stops the run
+          with :class:`SimulationDiverged` instead of going on with a list that may miss
+          a contact.
+        """
+        nl = state.contacts
+        if self.check_every <= 1:
+            return nl.needs_rebuild(state.x, disp2_ready=True)
+        if not nl.valid:
+            nl.v_bound = None
+            return True
+        if nl.skip_check:
+            return False
+        return self._exact_check(state)
+
+    def _plan_rebuild_check(self, state: ParticleState, dt: float) -> int:
+        """Before the drift: 1 if this step's skin check is skipped (and the drift kernel
+        is to watch the exact criterion instead), else 0 (see :meth:`needs_rebuild`)."""
+        nl = state.contacts
+        nl.skip_check = False
+        if (self.check_every <= 1 or not nl.valid or nl.v_bound is None or dt != nl.check_dt
+                or nl.since_check >= self.check_every - 1):
+            return 0
+        bound = nl.disp_bound + dt * nl.v_bound
+        # (1 - 1e-9): the kernel's rounded disp2 may exceed the exact bound by ulps
+        if bound > 0.5 * nl.skin * (1.0 - 1e-9):
+            return 0
+        nl.disp_bound = bound
+        nl.since_check += 1
+        nl.skip_check = True
+        nl.checks_skipped += 1
+        return 1
+
+    def _exact_check(self, state: ParticleState) -> bool:
+        """One host read of max disp2, max |v|^2, max (|F|/m)^2 and the stale flag; sets
+        the bound of the next steps; True when the list needs a rebuild."""
+        xp = self.be.xp
+        nl = state.contacts
+        n = state.n
+        if n == 0:
+            return False
+        vv = state.v[:n]
+        ff = state.force[:n]
+        red = self.be.to_host(xp.stack([
+            xp.max(nl._disp2[:n]), xp.max(xp.sum(vv * vv, axis=1)),
+            xp.max(xp.sum(ff * ff, axis=1) / (state.mass[:n] * state.mass[:n])),
+            nl.stale[0].astype(np.float64)]))
+        if red[3] != 0.0:
+            nl.stale[0] = 0
+            raise SimulationDiverged(
+                f"neighbour list: a particle moved more than skin/2 = {0.5 * nl.skin:.3g} m "
+                f"on a step whose rebuild check was skipped (t = {state.time:.6g} s, step "
+                f"{state.step_count}); its contacts may have been missed. A particle "
+                "accelerated faster than the bound assumes: set GRANULAB_REBUILD_CHECK_EVERY=1 "
+                "(check every step)")
+        d2max = float(red[0])
+        nl.disp_bound = math.sqrt(max(d2max, 0.0))
+        nl.v_bound = 2.0 * (math.sqrt(float(red[1])) + math.sqrt(float(red[2])) * self.check_every
+                            * nl.check_dt)
+        nl.since_check = 0
+        nl.exact_checks += 1
+        return d2max > (0.5 * nl.skin) ** 2
 
     def exchange_halo(self, state: ParticleState) -> None:
         """After the drift, before the forces: nothing on one process; the decomposition
@@ -242,10 +328,12 @@ class DEMSolver:
             self.initialize(state, dt)
         be = self.be
         nl = state.contacts
+        watch = self._plan_rebuild_check(state, dt)
+        nl.check_dt = dt
         kick_drift_body(be, state.n, x=state.x, v=state.v, w=state.w, force=state.force,
             torque=state.torque, mass=state.mass, inertia=state.inertia, fixed=state.fixed, dt=dt,
             x_ref=nl.x_ref, disp2=nl._disp2, coupled=self.coupled, drag_beta=state.drag_beta,
-            u_gas=state.u_gas)
+            u_gas=state.u_gas, lim2=(0.5 * nl.skin) ** 2, watch=watch, stale=nl.stale)
         walls_moved = self.model.walls.advance(dt)
         mesh_moved = self.model.meshes is not None and self.model.meshes.advance(dt, self.model.walls.kin)
         if walls_moved or mesh_moved:
