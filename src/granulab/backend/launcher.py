@@ -28,7 +28,8 @@ LLVM (CPU) and NVVM (CUDA) then see the model ids as constants and drop the bran
 the models not chosen -- on the GPU, fewer registers and no per-contact branch on them.
 The value must be a tuple of ints (or an int, float or bool); the body reads it unchanged
 (``models[M_NORMAL]``).  On the CUDA targets the constants go into a generated copy of the
-body (``_body_spec``) that the wrapper calls.
+body (``_body_spec``) that the wrapper calls.  Where they are not baked
+(:data:`CONSTANT_TARGETS`, :data:`BAKE_ABOVE`) they are ordinary run-time arguments.
 """
 from __future__ import annotations
 
@@ -56,6 +57,17 @@ SERIAL_BELOW = int(os.environ.get("GRANULAB_SERIAL_BELOW", "2048"))
 # kicks): measured on 2 vCPUs, a 20 000-particle kick takes 0.12 ms serially and
 # 0.15 ms (OpenMP) to 0.30 ms (TBB) as a parallel loop
 LIGHT_SERIAL_BELOW = int(os.environ.get("GRANULAB_LIGHT_SERIAL_BELOW", "65536"))
+#: the targets on which ``@kernel(constants=...)`` arguments are baked into the generated
+#: source (elsewhere they are run-time arguments: one compile serves every value).  On the
+#: GPU always: there the dead branches cost registers (occupancy) and divergence.  On the
+#: CPU for launches of at least :data:`BAKE_ABOVE` indices: the baked force pass is 4-15 %
+#: faster there (benchmarks/README.md, issue 16), while each model combination costs its
+#: own first compile of the force kernel, which the many small systems of the tests would
+#: pay for nothing.  Results are bit-identical either way.  ``GRANULAB_CONSTANT_TARGETS``:
+#: a comma list of targets, or ``none`` (the GPU's before/after in benchmarks/gpu_check.sh)
+CONSTANT_TARGETS = frozenset(t for t in os.environ.get(
+    "GRANULAB_CONSTANT_TARGETS", "cpu,cuda,cudasim").replace(" ", "").split(",") if t and t != "none")
+BAKE_ABOVE = int(os.environ.get("GRANULAB_BAKE_ABOVE", "10000"))
 _lock = threading.Lock()
 _source_hash: str | None = None
 
@@ -274,12 +286,15 @@ class Kernel:
         self.light = light
         self._wrappers: dict[tuple, object] = {}
 
-    def _generate(self, target: str, const_values: tuple = ()):
+    def _generate(self, target: str, const_values: tuple | None = ()):
+        """The wrapper module for ``target``; ``const_values`` None: the constants are
+        ordinary run-time arguments (a target not in :data:`CONSTANT_TARGETS`)."""
         name = self.py_func.__name__
         module = self.py_func.__module__
-        args = ", ".join(self.runtime_names)
-        consts = "".join(f"{c} = {_constant_literal(c, v)}\n"
-                         for c, v in zip(self.constants, const_values))
+        baked = self.constants if const_values is not None else ()
+        const_values = const_values or ()
+        args = ", ".join(a for a in self.arg_names if a not in baked)
+        consts = "".join(f"{c} = {_constant_literal(c, v)}\n" for c, v in zip(baked, const_values))
         if target == "cpu":
             pasted = _inline_body_source(self.py_func)
             if pasted is None:
@@ -295,7 +310,7 @@ class Kernel:
             src = _CUDA_TEMPLATE.format(module=module, name=name, args=args, cache=not sim,
                                         body_def=self._body_def(target, consts))
         modname = f"granulab_kernel_{target}_{module.replace('.', '_')}_{name}"
-        if self.constants:
+        if baked:
             modname += "_c" + hashlib.sha1(consts.encode()).hexdigest()[:12]
         folder = _cache_root()
         folder.mkdir(parents=True, exist_ok=True)
@@ -313,7 +328,7 @@ class Kernel:
     def _body_def(self, target: str, consts: str) -> str:
         """Source defining ``_body`` for the call templates: the body itself without
         constants, else a generated copy with them as its first statements."""
-        if not self.constants:
+        if not consts:
             attr = "py_func" if target == "cudasim" else "cpu_body"
             return f"_body = _kernel.{attr}"
         fn, stmts = _body_statements(self.py_func)
@@ -324,7 +339,7 @@ class Kernel:
                                  body=textwrap.indent(code, " " * 4),
                                  wrap="_body_spec" if target == "cudasim" else "numba.njit(_body_spec)")
 
-    def wrapper(self, target: str, const_values: tuple = ()):
+    def wrapper(self, target: str, const_values: tuple | None = ()):
         key = (target, const_values)
         if key not in self._wrappers:
             with _lock:
@@ -373,8 +388,13 @@ class Kernel:
             return
         const_values = ()
         if self.constants:
-            const_values = tuple(_hashable(named[c]) for c in self.constants)
-            args = tuple(a for a, nm in zip(args, self.arg_names) if nm not in self.constants)
+            const_values = tuple(_hashable(c, named[c]) for c in self.constants)
+            if backend.name in CONSTANT_TARGETS and (backend.name != "cpu" or n >= BAKE_ABOVE):
+                args = tuple(a for a, nm in zip(args, self.arg_names) if nm not in self.constants)
+            else:  # passed at run time, as before (one wrapper for every value)
+                args = tuple(const_values[self.constants.index(nm)] if nm in self.constants else a
+                             for a, nm in zip(args, self.arg_names))
+                const_values = None
         mod = self.wrapper(backend.name, const_values)
         if backend.name == "cpu":
             if serial is None:
@@ -386,8 +406,10 @@ class Kernel:
             mod.launch[blocks, _THREADS_PER_BLOCK](n, *args)
 
 
-def _hashable(value):
-    """A compile-time constant's value as a dictionary key (tuples of ints stay tuples)."""
+def _hashable(name: str, value):
+    """A compile-time constant's value as a dictionary key (checked by
+    :func:`_constant_literal`: a tuple of ints, an int, a float or a bool)."""
+    _constant_literal(name, value)
     if isinstance(value, (bool, int, float)):
         return value
     return tuple(int(v) for v in value)
