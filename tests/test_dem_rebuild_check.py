@@ -96,3 +96,31 @@ def test_a_failed_premise_stops_the_run():
 def test_check_every_one_reads_every_step():
     ref = _run(1, 1.0, 20)
     assert ref["skipped"] == 0
+
+
+def gas_case(be):
+    """27 beads at 1 m/s for 30 steps on ``be`` with its default check interval (CPU:
+    every step; the CUDA targets: up to 8): final state, rebuilds, checks skipped."""
+    pos, vel, box = _gas(1.0, n=27)
+    _, st, sol = make_system(pos, R, walls=[box], restitution=0.8, friction=0.3,
+                             velocities=vel, gravity=(0, 0, -9.81), E=5e6, device=be.name)
+    for _ in range(30):
+        sol.step(st, DT)
+    o = np.argsort(be.to_host(st.pid))
+    return {"x": be.to_host(st.x)[o].tolist(), "v": be.to_host(st.v)[o].tolist(),
+            "rebuilds": st.contacts.rebuilds, "skipped": st.contacts.checks_skipped,
+            "check_every": sol.check_every}
+
+
+@pytest.mark.cudasim
+def test_the_cuda_path_skips_checks_and_agrees_with_the_cpu(on_backends):
+    # the simulator runs the CUDA wrappers (model ids baked in, checks skipped on the
+    # bound); the CPU checks every step: same rebuilds, states within the parity bar
+    # (1e-10 relative: the compilers' floating-point contractions, test_dem_engine)
+    cpu, sim = on_backends(gas_case)
+    assert (cpu["check_every"], sim["check_every"]) == (1, 8)
+    assert cpu["skipped"] == 0 and sim["skipped"] > 0
+    assert sim["rebuilds"] == cpu["rebuilds"]
+    for k in ("x", "v"):
+        a, b = np.array(cpu[k]), np.array(sim[k])
+        assert np.abs(a - b).max() <= 1e-10 * np.abs(a).max(), k
