@@ -11,7 +11,9 @@ Times every part of :meth:`DEMSolver.step` with ``time.perf_counter`` around the
 blow-up check, binning = cell keys + argsort, re-sort of the particle arrays, cell ranges,
 count pass, scan + allocation, fill pass, incoming list, wall mask), the force pass, the
 gather, the second kick.  Reported per step in ms (amortised: total / steps) and, for the
-rebuild parts, per rebuild.  A CPU kernel returns when its work is done, so the
+rebuild parts, per rebuild; with ``--rebuild-reps N`` also the minimum of each part over N
+forced rebuilds at the final positions (the figure least disturbed by a loaded machine;
+the re-sort runs on every 10th rebuild only).  A CPU kernel returns when its work is done, so the
 wall-clock intervals are exact there; the wrappers add about 1 us per call.
 """
 from __future__ import annotations
@@ -29,6 +31,8 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=1000)
     ap.add_argument("--threads", type=int, default=None)
     ap.add_argument("--warmup", type=int, default=20)
+    ap.add_argument("--rebuild-reps", type=int, default=0,
+                    help="then force this many rebuilds and report each part's minimum [ms]")
     args = ap.parse_args()
 
     from granulab.bench.dem import BedSpec, make_bed
@@ -38,6 +42,7 @@ def main() -> None:
     model, state, solver, _ = make_bed(args.particles, spec, "cpu", args.threads)
     acc: dict[str, float] = defaultdict(float)
     calls: dict[str, int] = defaultdict(int)
+    each: dict[str, list] = defaultdict(list)
     on = [False]
 
     def timed(name, fn):
@@ -48,8 +53,10 @@ def main() -> None:
             try:
                 return fn(*a, **k)
             finally:
-                acc[name] += time.perf_counter() - t0
+                dt = time.perf_counter() - t0
+                acc[name] += dt
                 calls[name] += 1
+                each[name].append(dt)
         return wrapped
 
     for mod, names in ((solver_mod, ("kick_drift_body", "kick_body", "dem_force_body",
@@ -85,12 +92,21 @@ def main() -> None:
     per_rebuild = {k: 1e3 * v / max(rebuilds, 1) for k, v in sorted(acc.items())
                    if k.startswith("rebuild.") or k in ("cell_key_body", "neighbor_pass_body",
                                                          "wall_near_body")}
+    forced = {}
+    if args.rebuild_reps:  # forced rebuilds at the final positions: each part's minimum
+        each.clear()
+        on[0] = True
+        for _ in range(args.rebuild_reps):
+            solver.rebuild_neighbors(state)
+        on[0] = False
+        forced = {k: 1e3 * min(v) for k, v in sorted(each.items())}
     print(json.dumps({
         "particles": args.particles, "steps": args.steps, "threads": solver.be.threads,
         "threading_layer": os.environ.get("NUMBA_THREADING_LAYER", ""),
         "rebuilds": rebuilds, "wall_s": wall, "process_cpu_s": cpu,
         "particle_steps_per_s": args.particles * args.steps / wall,
         "ms_per_step": per_step, "ms_per_rebuild": per_rebuild, "calls": dict(calls),
+        "forced_rebuild_min_ms": forced,
         "loadavg": os.getloadavg(),
     }))
 

@@ -136,6 +136,46 @@ def owner_of_slot(nbr_start, k):
     return lo
 
 
+@kernel
+def counting_sort_body(_i, key, start, cursor, order):
+    """One index (a serial pass): stable counting sort of ``key`` (M,) int, values in
+    [0, K): ``start`` (K+1,) int64 the exclusive scan of the counts, ``order`` (M,) the
+    indices in key order, equal keys in index order -- the permutation ``argsort`` gives
+    for the unique key ``key * M + index`` (so the result is the same on every device);
+    ``cursor`` (K,) int64 scratch.  O(M + K) without comparisons: on the CPU a rebuild's
+    two sorts (cells, incoming list) take 0.1-0.3 ms instead of 0.4-5 ms (issue 16)."""
+    n_keys = cursor.shape[0]
+    for b in range(n_keys + 1):
+        start[b] = 0
+    for k in range(key.shape[0]):
+        start[key[k] + 1] += 1
+    for b in range(n_keys):
+        start[b + 1] += start[b]
+        cursor[b] = start[b]
+    for k in range(key.shape[0]):
+        b = key[k]
+        order[cursor[b]] = k
+        cursor[b] += 1
+
+
+def sorted_by_key(be: Backend, key, n_keys: int, order_dtype=np.int64):
+    """(order, start) of ``key`` (M,) int in [0, n_keys): the stable sort by key (ties in
+    index order) and the key ranges (n_keys+1,) int64 (:func:`counting_sort_body`; a GPU
+    sorts the unique key key*M + index instead, the same permutation)."""
+    xp = be.xp
+    m = int(key.shape[0])
+    if be.name == "cpu":
+        start = xp.empty(n_keys + 1, dtype=np.int64)
+        order = xp.empty(m, dtype=order_dtype)
+        counting_sort_body(be, 1, key=key, start=start, cursor=xp.empty(n_keys, dtype=np.int64),
+                           order=order)
+        return order, start
+    k64 = key.astype(np.int64)
+    order = xp.argsort(k64 * max(m, 1) + xp.arange(m, dtype=np.int64))
+    start = xp.searchsorted(k64[order], xp.arange(n_keys + 1, dtype=np.int64))
+    return order.astype(order_dtype), start
+
+
 @kernel(light=True)
 def displacement_body(i, x, x_ref, disp2):
     """Squared displacement since the last rebuild."""
@@ -192,7 +232,8 @@ class NeighborList:
         self.skip_check = False
         self.checks_skipped = 0
         self.exact_checks = 0
-        self._key = None  # cell keys, held from build() to finish_build()
+        self._key = None  # cell keys and ranges, held from build() to finish_build()
+        self._cell_start = None
         self.build_incoming()
         self.valid = False
         self.lo = np.zeros(3)
@@ -238,22 +279,21 @@ class NeighborList:
         self._key = xp.zeros(n, dtype=np.int64)
         cell_key_body(be, n, x=x, lo=self._lo, inv_cell=self._inv_cell, dims=self._dims, n=n,
             key=self._key)
-        return xp.argsort(self._key)
+        # the particles by cell, in index order within a cell: argsort of the unique key
+        order, self._cell_start = sorted_by_key(be, self._key // max(n, 1), int(dims.prod()))
+        return order
 
     def finish_build(self, x, radius, order, resorted: bool):
         """Second half of a rebuild: cell ranges, count, scan, fill (history carried),
         incoming list."""
         be, xp, n = self.be, self.be.xp, self.n
-        ncell = int(self._dims_h.prod())
-        sorted_key = self._key[order]
-        self._key = None
+        cell_start = self._cell_start
+        self._key = self._cell_start = None
         identity = xp.arange(n, dtype=np.int64)
         if resorted:  # particle order == cell order now; old list addressed via order
             cell_particles, old_of_new = identity, order
         else:
             cell_particles, old_of_new = order, identity
-        cell_of_sorted = sorted_key // n
-        cell_start = xp.searchsorted(cell_of_sorted, xp.arange(ncell + 1, dtype=np.int64))
         counts = xp.zeros(n, dtype=np.int64)
         grid = dict(x=x, radius=radius, skin=self.reach + self.skin, lo=self._lo, inv_cell=self._inv_cell,
                     dims=self._dims, cell_start=cell_start, cell_particles=cell_particles)
@@ -280,11 +320,8 @@ class NeighborList:
         fresh share array, from ``start`` and ``j``."""
         xp, n = self.be.xp, self.n
         m = int(self.j.shape[0])
-        key = self.j.astype(np.int64) * max(m, 1) + xp.arange(m, dtype=np.int64)
-        order = xp.argsort(key)
-        self.in_k = order.astype(np.int32)
-        self.in_start = xp.searchsorted(self.j[order].astype(np.int64),
-                                        xp.arange(n + 1, dtype=np.int64))
+        # the slots by partner, in slot order within a partner
+        self.in_k, self.in_start = sorted_by_key(self.be, self.j, n, np.int32)
         self.share = xp.zeros((m, self.SHARE_WIDTH))
 
     def resize(self, keep, n_new: int) -> None:
