@@ -6,7 +6,11 @@
 #      laptop cohesive bottom-spray case (agglomerates) on the GPU for 0.01 s;
 #   4. liquid bridges (issue 13): the wet parity test's case on cpu and cuda (films, bridges,
 #      tallies), the wall film cells' parity case, and the laptop wet rotor (rotor/rotor_small_wet) on the GPU for 0.01 s;
-#   5. results as JSON lines into $OUT/gpu_check.jsonl.
+#   5. the DEM's GPU readiness (issue 16): skin checks skipped on a bound (default on the
+#      GPU: at most one host read per 8 steps) and the model ids baked into the force
+#      kernel, each against its switch-off at 200 000 particles, and the force kernel's
+#      registers per thread with and without the baked ids;
+#   6. results as JSON lines into $OUT/gpu_check.jsonl.
 # Carry .whl (../shared/gpu/fetch-wheels.sh) for pydantic; the GPU image has the rest.
 set -uo pipefail
 OUT="${OUT:-/tmp/gpu_out}"; mkdir -p "$OUT"
@@ -34,6 +38,34 @@ for dev in ("cpu", "cuda"):
 err = {k: float(np.abs(res["cpu"][k] - res["cuda"][k]).max() / np.abs(res["cpu"][k]).max()) for k in ("x", "v", "w")}
 print(json.dumps({"check": "dem_cpu_cuda_parity", "max_rel_err": err, "pass": all(v <= 1e-10 for v in err.values())}))
 PY
+# issue 16 (DEM, GPU readiness): the default (checks skipped on the bound, model ids baked)
+# against each switched off; the parity check above already ran the default on the GPU
+for cfg in default GRANULAB_REBUILD_CHECK_EVERY=1 GRANULAB_CONSTANT_TARGETS=none; do
+  envset=""; [ "$cfg" != default ] && envset="$cfg"
+  env $envset timeout 300 python3 -m granulab.cli bench dem --particles 200000 --steps 300 --device cuda \
+    | python3 -c "import json, sys; d = json.loads(sys.stdin.read().strip().splitlines()[-1]); d['config'] = '$cfg'; print(json.dumps(d))" \
+    | tee -a "$OUT/gpu_check.jsonl"
+done
+for cfg in baked none; do
+  python3 - "$cfg" <<'PY' 2>&1 | tee -a "$OUT/gpu_check.jsonl"
+import json, os, sys
+if sys.argv[1] == "none":
+    os.environ["GRANULAB_CONSTANT_TARGETS"] = "none"
+from granulab.bench.dem import BedSpec, make_bed
+from granulab.dem.forces import dem_force_body
+spec = BedSpec()
+_, st, sol, _ = make_bed(20000, spec, "cuda")
+for _ in range(5):
+    sol.step(st, spec.dt)
+regs = {}
+for key, mod in dem_force_body._wrappers.items():
+    try:
+        regs[str(key)] = {str(s): r for s, r in mod.launch.get_regs_per_thread().items()}
+    except Exception as e:  # an older numba-cuda: no register query
+        regs[str(key)] = repr(e)
+print(json.dumps({"check": "force_kernel_registers", "model_ids": sys.argv[1], "regs": regs}))
+PY
+done
 for n in 200000 1000000; do
   timeout 300 python3 -m granulab.cli bench dem --particles $n --steps 200 --device cuda | tee -a "$OUT/gpu_check.jsonl"
 done

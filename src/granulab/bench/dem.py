@@ -97,6 +97,7 @@ def run_dem_benchmark(particles: int, steps: int, device: str = "auto", threads:
     be.synchronize()
     t_compile = time.perf_counter() - t0
     rebuilds0 = state.contacts.rebuilds
+    skipped0 = state.contacts.checks_skipped
     t0 = time.perf_counter()
     for _ in range(steps):
         solver.step(state, spec.dt)
@@ -116,6 +117,9 @@ def run_dem_benchmark(particles: int, steps: int, device: str = "auto", threads:
         # coordination number: touching partners per particle (each pair counts for both)
         "contacts_per_particle": 2.0 * float(be.xp.count_nonzero(state.contacts.touch)) / particles,
         "rebuilds": state.contacts.rebuilds - rebuilds0,
+        # skin checks the host skipped on the bound (GPU default; DEMSolver.needs_rebuild)
+        "rebuild_checks_skipped": state.contacts.checks_skipped - skipped0,
+        "rebuild_check_every": solver.check_every,
         "warmup_seconds": t_compile,
     }
     if vs_liggghts:
