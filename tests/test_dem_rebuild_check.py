@@ -93,6 +93,18 @@ def test_a_failed_premise_stops_the_run():
         _run(8, 8.0, 12, v_bound_after=0.0)
 
 
+def test_the_speed_bound_covers_a_moving_wall():
+    # beads at rest in a box translating at 0.5 m/s: their own speed bound (V + A k dt,
+    # gravity only) is ~1.6e-3 m/s, the wall can drive them at 0.5 m/s: v_b = 2 x 0.5
+    pos, _vel, box = _gas(0.05)
+    _, st, sol = make_system(pos, R, walls=[box], gravity=(0, 0, -9.81), E=5e6,
+                             wall_motion=[((0.5, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))])
+    sol.check_every = 8
+    for _ in range(3):
+        sol.step(st, DT)
+    assert st.contacts.v_bound == pytest.approx(2 * 0.5, rel=1e-12)
+
+
 def test_check_every_one_reads_every_step():
     ref = _run(1, 1.0, 20)
     assert ref["skipped"] == 0

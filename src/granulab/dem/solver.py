@@ -239,8 +239,10 @@ class DEMSolver:
         Why no contact is missed -- the decision is the every-step check's at every step:
 
         * an exact check at step s reads D = max_i |x_i - x_ref_i|, V = max_i |v_i|
-          (v at t + dt/2) and A = max_i |F_i| / m_i, and sets the speed bound
-          v_b = 2 (V + A k dt), k = check_every;
+          (v at t + dt/2), A = max_i |F_i| / m_i and, with a gas, U = max_i |u_gas,i|,
+          and sets the speed bound v_b = 2 max(V + A k dt, U, V_wall), k =
+          check_every, V_wall the fastest wall surface point in the domain (a wall or
+          a jet can drive a particle at rest up to its speed);
         * each later step may be skipped while D + sum(dt) v_b <= skin/2 and at most
           k - 1 in a row.  If every particle's drift speed stays below v_b (the premise),
           each displacement stays below skin/2 (triangle inequality), so the every-step
@@ -281,6 +283,18 @@ class DEMSolver:
         nl.checks_skipped += 1
         return 1
 
+    def _wall_speed(self) -> float:
+        """The fastest surface point of any wall inside the domain [m/s] (host):
+        |v| + |omega| times the largest distance from its axis point to a domain corner."""
+        kin = self.model.walls.kin
+        if kin.shape[0] == 0:
+            return 0.0
+        lo, hi = self.model.domain_lo, self.model.domain_hi
+        corners = np.array([[a[0], b[1], c[2]] for a in (lo, hi) for b in (lo, hi) for c in (lo, hi)])
+        reach = np.max(np.linalg.norm(corners[None, :, :] - kin[:, None, 6:9], axis=2), axis=1)
+        return float(np.max(np.linalg.norm(kin[:, 0:3], axis=1)
+                            + np.linalg.norm(kin[:, 3:6], axis=1) * reach))
+
     def _exact_check(self, state: ParticleState) -> bool:
         """One host read of max disp2, max |v|^2, max (|F|/m)^2 and the stale flag; sets
         the bound of the next steps; True when the list needs a rebuild."""
@@ -291,10 +305,12 @@ class DEMSolver:
             return False
         vv = state.v[:n]
         ff = state.force[:n]
+        uu = state.u_gas[:n] if self.coupled and state.u_gas.shape[0] >= n else vv[:0]
         red = self.be.to_host(xp.stack([
             xp.max(nl._disp2[:n]), xp.max(xp.sum(vv * vv, axis=1)),
             xp.max(xp.sum(ff * ff, axis=1) / (state.mass[:n] * state.mass[:n])),
-            nl.stale[0].astype(np.float64)]))
+            nl.stale[0].astype(np.float64),
+            xp.max(xp.sum(uu * uu, axis=1)) if uu.shape[0] else xp.zeros(())]))
         if red[3] != 0.0:
             nl.stale[0] = 0
             raise SimulationDiverged(
@@ -305,8 +321,8 @@ class DEMSolver:
                 "(check every step)")
         d2max = float(red[0])
         nl.disp_bound = math.sqrt(max(d2max, 0.0))
-        nl.v_bound = 2.0 * (math.sqrt(float(red[1])) + math.sqrt(float(red[2])) * self.check_every
-                            * nl.check_dt)
+        v_own = math.sqrt(float(red[1])) + math.sqrt(float(red[2])) * self.check_every * nl.check_dt
+        nl.v_bound = 2.0 * max(v_own, math.sqrt(float(red[4])), self._wall_speed())
         nl.since_check = 0
         nl.exact_checks += 1
         return d2max > (0.5 * nl.skin) ** 2
