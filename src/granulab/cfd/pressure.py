@@ -23,10 +23,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from granulab.backend import Backend, kernel, physics
+from granulab.backend.launcher import SERIAL_BELOW
 
 from .errors import CFDInputError
 from .grid import StaggeredGrid
-from .stencil import cell_flat, decode_cell, shift
+from .stencil import cell_flat, decode_cell, decode_run, neighbour_offsets
 
 log = logging.getLogger(__name__)
 
@@ -70,85 +71,106 @@ class PressureSettings:
 
 # --------------------------------------------------------------------------- kernels
 @kernel
-def mg_residual(t, x, b, G, r, nx, ny, nz, px, py, pz, mode):
-    """mode 0: r = b - A x; mode 1: r = A x (interior cells; ghosts untouched)."""
-    i, j, k = decode_cell(t, ny, nz)
+def mg_residual(t, x, b, G, r, nx, ny, nz, px, py, pz, mode, run):
+    """mode 0: r = b - A x; mode 1: r = A x (interior cells; ghosts untouched), on the
+    ``t``-th run of ``run`` cells along z (:func:`~.stencil.decode_run`)."""
+    i, j, k0, k1 = decode_run(t, ny, nz, run)
     N = (nx + 2) * (ny + 2) * (nz + 2)
-    P = cell_flat(i, j, k, ny, nz)
-    xp = x[P]
-    ax = 0.0
-    for d in range(3):
-        a, bb, c = shift(i, j, k, d, 1, nx, ny, nz, px, py, pz)
-        E = cell_flat(a, bb, c, ny, nz)
-        a, bb, c = shift(i, j, k, d, -1, nx, ny, nz, px, py, pz)
-        W = cell_flat(a, bb, c, ny, nz)
-        ax += G[d * N + P] * (xp - x[E]) + G[d * N + W] * (xp - x[W])
-    if mode == 0:
-        r[P] = b[P] - ax
-    else:
-        r[P] = ax
+    sy = nz + 2
+    sx = (ny + 2) * sy
+    ex, wx = neighbour_offsets(i, nx, sx, px)
+    ey, wy = neighbour_offsets(j, ny, sy, py)
+    base = cell_flat(i, j, 0, ny, nz)
+    for k in range(k0, k1):
+        ez, wz = neighbour_offsets(k, nz, 1, pz)
+        P = base + k
+        xp = x[P]
+        ax = 0.0
+        # the same sums in the same order as the per-cell form (bit for bit)
+        ax += G[P] * (xp - x[P + ex]) + G[P + wx] * (xp - x[P + wx])
+        ax += G[N + P] * (xp - x[P + ey]) + G[N + P + wy] * (xp - x[P + wy])
+        ax += G[2 * N + P] * (xp - x[P + ez]) + G[2 * N + P + wz] * (xp - x[P + wz])
+        if mode == 0:
+            r[P] = b[P] - ax
+        else:
+            r[P] = ax
+
+
+@physics
+def _gs_term(g, xn, offset, diag, acc):
+    """One neighbour's share of a Gauss-Seidel update (skipped where the neighbour is the
+    cell itself: a periodic axis of one cell)."""
+    if offset != 0:
+        return diag + g, acc + g * xn
+    return diag, acc
 
 
 @kernel
-def mg_smooth(t, x, b, G, nx, ny, nz, px, py, pz, color):
-    """One red-black Gauss-Seidel half-sweep on cells with (i+j+k) % 2 == color."""
-    i, j, k = decode_cell(t, ny, nz)
-    if (i + j + k) % 2 != color:
-        return
+def mg_smooth(t, x, b, G, nx, ny, nz, px, py, pz, color, run):
+    """One red-black Gauss-Seidel half-sweep on the cells with (i+j+k) % 2 == color of
+    the ``t``-th run of ``run`` cells along z.  A colour's cells read only the other
+    colour's, so the order within a sweep does not change the result."""
+    i, j, k0, k1 = decode_run(t, ny, nz, run)
     N = (nx + 2) * (ny + 2) * (nz + 2)
-    P = cell_flat(i, j, k, ny, nz)
-    diag = 0.0
-    acc = b[P]
-    for d in range(3):
-        a, bb, c = shift(i, j, k, d, 1, nx, ny, nz, px, py, pz)
-        E = cell_flat(a, bb, c, ny, nz)
-        a, bb, c = shift(i, j, k, d, -1, nx, ny, nz, px, py, pz)
-        W = cell_flat(a, bb, c, ny, nz)
-        if E != P:
-            g = G[d * N + P]
-            diag += g
-            acc += g * x[E]
-        if W != P:
-            g = G[d * N + W]
-            diag += g
-            acc += g * x[W]
-    if diag > 0.0:
-        x[P] = acc / diag
-    else:
-        x[P] = 0.0
+    sy = nz + 2
+    sx = (ny + 2) * sy
+    ex, wx = neighbour_offsets(i, nx, sx, px)
+    ey, wy = neighbour_offsets(j, ny, sy, py)
+    base = cell_flat(i, j, 0, ny, nz)
+    for k in range(k0 + (i + j + k0 + color) % 2, k1, 2):
+        ez, wz = neighbour_offsets(k, nz, 1, pz)
+        P = base + k
+        diag = 0.0
+        acc = b[P]
+        diag, acc = _gs_term(G[P], x[P + ex], ex, diag, acc)
+        diag, acc = _gs_term(G[P + wx], x[P + wx], wx, diag, acc)
+        diag, acc = _gs_term(G[N + P], x[P + ey], ey, diag, acc)
+        diag, acc = _gs_term(G[N + P + wy], x[P + wy], wy, diag, acc)
+        diag, acc = _gs_term(G[2 * N + P], x[P + ez], ez, diag, acc)
+        diag, acc = _gs_term(G[2 * N + P + wz], x[P + wz], wz, diag, acc)
+        if diag > 0.0:
+            x[P] = acc / diag
+        else:
+            x[P] = 0.0
 
 
 @kernel
-def mg_restrict(t, r_f, b_c, x_c, nfx, nfy, nfz, ncy, ncz, cx, cy, cz):
-    """b_c = sum of the fine residuals of the children; x_c = 0 (coarse cell t)."""
-    I, J, K = decode_cell(t, ncy, ncz)
-    s = 0.0
-    for ox in range(cx):
-        fi = cx * (I - 1) + 1 + ox
-        if fi > nfx:
-            continue
-        for oy in range(cy):
-            fj = cy * (J - 1) + 1 + oy
-            if fj > nfy:
+def mg_restrict(t, r_f, b_c, x_c, nfx, nfy, nfz, ncy, ncz, cx, cy, cz, run):
+    """b_c = sum of the fine residuals of the children; x_c = 0, for the coarse cells of
+    the ``t``-th run of ``run`` coarse cells along z (children summed in x, y, z order)."""
+    I, J, k0, k1 = decode_run(t, ncy, ncz, run)
+    cbase = cell_flat(I, J, 0, ncy, ncz)
+    for K in range(k0, k1):
+        s = 0.0
+        for ox in range(cx):
+            fi = cx * (I - 1) + 1 + ox
+            if fi > nfx:
                 continue
-            for oz in range(cz):
-                fk = cz * (K - 1) + 1 + oz
-                if fk > nfz:
+            for oy in range(cy):
+                fj = cy * (J - 1) + 1 + oy
+                if fj > nfy:
                     continue
-                s += r_f[cell_flat(fi, fj, fk, nfy, nfz)]
-    P = cell_flat(I, J, K, ncy, ncz)
-    b_c[P] = s
-    x_c[P] = 0.0
+                fbase = cell_flat(fi, fj, 0, nfy, nfz)
+                for oz in range(cz):
+                    fk = cz * (K - 1) + 1 + oz
+                    if fk > nfz:
+                        continue
+                    s += r_f[fbase + fk]
+        b_c[cbase + K] = s
+        x_c[cbase + K] = 0.0
 
 
 @kernel
-def mg_prolong(t, x_f, x_c, active_f, nfy, nfz, ncy, ncz, cx, cy, cz):
-    """x_f += x_c(parent) on active fine cells (piecewise-constant prolongation)."""
-    i, j, k = decode_cell(t, nfy, nfz)
-    P = cell_flat(i, j, k, nfy, nfz)
-    if active_f[P] != 0:
-        Q = cell_flat((i - 1) // cx + 1, (j - 1) // cy + 1, (k - 1) // cz + 1, ncy, ncz)
-        x_f[P] += x_c[Q]
+def mg_prolong(t, x_f, x_c, active_f, nfy, nfz, ncy, ncz, cx, cy, cz, run):
+    """x_f += x_c(parent) on the active fine cells of the ``t``-th run of ``run`` fine
+    cells along z (piecewise-constant prolongation)."""
+    i, j, k0, k1 = decode_run(t, nfy, nfz, run)
+    base = cell_flat(i, j, 0, nfy, nfz)
+    cbase = cell_flat((i - 1) // cx + 1, (j - 1) // cy + 1, 0, ncy, ncz)
+    for k in range(k0, k1):
+        P = base + k
+        if active_f[P] != 0:
+            x_f[P] += x_c[cbase + (k - 1) // cz + 1]
 
 
 @physics
@@ -194,10 +216,46 @@ def mg_coarsen(t, G_f, G_c, nfx, nfy, nfz, ncx, ncy, ncz, cx, cy, cz, px, py, pz
 
 
 @kernel
-def cg_update(t, x, r, p, q, alpha):
-    """x += α p; r -= α q."""
+def cg_scalars(t, hist, it, stage, norm_b, tol):
+    """The CG scalars of iteration ``it`` on the device (one index), from ``hist``
+    (rows r·z, p·q, r·r by iteration; row 3: [0] the stop flag, [1] α, [2] β), so that
+    the host need not read them.
+
+    stage 0 (after p·q): α = (r·z)_{it-1} / (p·q)_it, or 0 once the solve has stopped --
+    the flag set, iteration it-1 converged (||r|| <= tol ||b||, or not finite: flag
+    it - 1) or a breakdown now (p·q <= 0 or not finite: flag -it) -- so that iterations
+    the host launched before it looked (:meth:`PressureSolver.solve`) leave x and r as
+    they are.  stage 1 (after r·z): β = (r·z)_it / (r·z)_{it-1}."""
+    if stage == 0:
+        alpha = 0.0
+        if hist[3, 0] == 0.0:
+            res = math.sqrt(hist[2, it - 1]) / norm_b if it > 1 else 1.0
+            pq = hist[1, it]
+            if it > 1 and (res <= tol or not math.isfinite(res)):
+                hist[3, 0] = it - 1
+            elif pq <= 0.0 or not math.isfinite(pq):
+                hist[3, 0] = -it
+            else:
+                alpha = hist[0, it - 1] / pq
+        hist[3, 1] = alpha
+    else:
+        hist[3, 2] = hist[0, it] / hist[0, it - 1]
+
+
+@kernel
+def cg_update(t, x, r, p, q, hist):
+    """x += α p; r -= α q, α = hist[3, 1] (:func:`cg_scalars`; 0 once stopped)."""
+    alpha = hist[3, 1]
     x[t] += alpha * p[t]
     r[t] -= alpha * q[t]
+
+
+@kernel
+def cg_direction(t, p, z, mask, hist):
+    """p = z + β p, β = hist[3, 2] (:func:`cg_scalars`; the arithmetic of
+    ``axpby_mask(y=p, a=1, x=z, b=β, mask, c=0)``)."""
+    beta = hist[3, 2]
+    p[t] = 1.0 * z[t] + beta * p[t] + 0.0 * mask[t]
 
 
 @kernel
@@ -207,13 +265,32 @@ def axpby_mask(t, y, a, x, b, mask, c):
     y[t] = a * x[t] + b * y[t] + c * mask[t]
 
 
+@kernel
+def remove_mean(t, v, mask, total, n_active):
+    """v -= (total[0] / n_active) mask: the mean over the active cells removed, the sum
+    ``total[0]`` = v·mask read on the device (the arithmetic of
+    ``axpby_mask(y=v, a=0, x=mask, b=1, mask, c=-mean)``)."""
+    c = -(total[0] / n_active)
+    v[t] = 0.0 * mask[t] + 1.0 * v[t] + c * mask[t]
+
+
 # --------------------------------------------------------------------------- solver
 def dot(xp, a, b) -> float:
     """a·b as a Python float.  On NumPy through einsum: a multithreaded BLAS ddot can
-    stall for milliseconds when its threads compete with numba's (seen on 2-core CI)."""
+    stall for milliseconds when its threads compete with numba's (seen on 2-core CI).
+    On the GPU this is a host round trip; the solve uses :func:`dot_into`."""
     if xp is np:
         return float(np.einsum("i,i->", a, b))
     return float(xp.dot(a, b))
+
+
+def dot_into(xp, a, b, out, index) -> None:
+    """out[index] = a·b without leaving the device (CuPy: a 0-d device result copied
+    on the device; NumPy: the einsum of :func:`dot`, the same bits)."""
+    if xp is np:
+        out[index] = np.einsum("i,i->", a, b)
+    else:
+        out[index] = xp.dot(a, b)
 
 
 @dataclass
@@ -271,6 +348,14 @@ class PressureSolver:
         self.z = xp.zeros(N)
         self.p = xp.zeros(N)
         self.q = xp.zeros(N)
+        # CG scalars by iteration on the device (rows r·z, p·q, r·r; [3, 0] the stop
+        # flag) and the sum of the singular projection
+        self.hist = xp.zeros((4, settings.max_iterations + 1))
+        self._total = xp.zeros(1)
+        #: the host reads the CG residual from this iteration on (1: every iteration);
+        #: on a GPU target one before the last solve's count (solve())
+        self.first_check = 1
+        self._last_iterations = 0
         per = tuple(int(p) for p in grid.periodic)
         self.levels = [_Level(grid.shape, per, (1, 1, 1), conductance, self.z, self.r,
                               xp.zeros(N), backend.asarray(act))]
@@ -301,11 +386,22 @@ class PressureSolver:
         return [lv.shape for lv in self.levels]
 
     def nbytes(self) -> int:
-        total = sum(a.nbytes for a in (self.mask, self.r, self.z, self.p, self.q))
+        total = sum(a.nbytes for a in (self.mask, self.r, self.z, self.p, self.q, self.hist))
         total += self.levels[0].r.nbytes + self.levels[0].active.nbytes
         for lv in self.levels[1:]:
             total += sum(a.nbytes for a in (lv.G, lv.x, lv.b, lv.r, lv.active))
         return total
+
+    # -- launch shapes ----------------------------------------------------------
+    def _runs(self, shape) -> tuple[int, int, bool | None]:
+        """(cells per kernel index along z, indices, serial) for a stencil kernel on a
+        level of interior ``shape``: whole z lines on the CPU (serial below the
+        launcher's SERIAL_BELOW cells, not lines), one cell per GPU thread."""
+        nx, ny, nz = shape
+        if self.backend.name != "cpu":
+            return 1, nx * ny * nz, None
+        serial = nx * ny * nz < SERIAL_BELOW or self.backend.threads == 1
+        return nz, nx * ny, serial
 
     # -- coefficients ---------------------------------------------------------
     def update_coefficients(self) -> None:
@@ -324,14 +420,16 @@ class PressureSolver:
         """out = A x on the finest level."""
         lv = self.levels[0]
         n, p = lv.shape, lv.periodic
-        mg_residual(self.backend, lv.n_cells, x=x, b=x, G=lv.G, r=out, nx=n[0], ny=n[1], nz=n[2],
-            px=p[0], py=p[1], pz=p[2], mode=1)
+        run, count, serial = self._runs(n)
+        mg_residual(self.backend, count, serial=serial, x=x, b=x, G=lv.G, r=out, nx=n[0],
+            ny=n[1], nz=n[2], px=p[0], py=p[1], pz=p[2], mode=1, run=run)
 
     def _smooth(self, lv: _Level, order) -> None:
         n, p = lv.shape, lv.periodic
+        run, count, serial = self._runs(n)
         for color in order:
-            mg_smooth(self.backend, lv.n_cells, x=lv.x, b=lv.b, G=lv.G, nx=n[0], ny=n[1], nz=n[2],
-                px=p[0], py=p[1], pz=p[2], color=color)
+            mg_smooth(self.backend, count, serial=serial, x=lv.x, b=lv.b, G=lv.G, nx=n[0],
+                ny=n[1], nz=n[2], px=p[0], py=p[1], pz=p[2], color=color, run=run)
 
     def _vcycle(self, level: int) -> None:
         lv = self.levels[level]
@@ -346,15 +444,17 @@ class PressureSolver:
             self._smooth(lv, (0, 1))
         n, p = lv.shape, lv.periodic
         be = self.backend
-        mg_residual(be, lv.n_cells, x=lv.x, b=lv.b, G=lv.G, r=lv.r, nx=n[0], ny=n[1], nz=n[2],
-            px=p[0], py=p[1], pz=p[2], mode=0)
+        run, count, serial = self._runs(n)
+        mg_residual(be, count, serial=serial, x=lv.x, b=lv.b, G=lv.G, r=lv.r, nx=n[0], ny=n[1],
+            nz=n[2], px=p[0], py=p[1], pz=p[2], mode=0, run=run)
         co = self.levels[level + 1]
         nc, f = co.shape, co.factors
-        mg_restrict(be, co.n_cells, r_f=lv.r, b_c=co.b, x_c=co.x, nfx=n[0], nfy=n[1], nfz=n[2],
-            ncy=nc[1], ncz=nc[2], cx=f[0], cy=f[1], cz=f[2])
+        crun, ccount, cserial = self._runs(nc)
+        mg_restrict(be, ccount, serial=cserial, r_f=lv.r, b_c=co.b, x_c=co.x, nfx=n[0], nfy=n[1],
+            nfz=n[2], ncy=nc[1], ncz=nc[2], cx=f[0], cy=f[1], cz=f[2], run=crun)
         self._vcycle(level + 1)
-        mg_prolong(be, lv.n_cells, x_f=lv.x, x_c=co.x, active_f=lv.active, nfy=n[1], nfz=n[2],
-            ncy=nc[1], ncz=nc[2], cx=f[0], cy=f[1], cz=f[2])
+        mg_prolong(be, count, serial=serial, x_f=lv.x, x_c=co.x, active_f=lv.active, nfy=n[1],
+            nfz=n[2], ncy=nc[1], ncz=nc[2], cx=f[0], cy=f[1], cz=f[2], run=run)
         for _ in range(s.sweeps):
             self._smooth(lv, (1, 0))
 
@@ -369,13 +469,21 @@ class PressureSolver:
 
     def _project(self, v) -> None:
         if self.singular and self.n_active:
-            mean = dot(self.backend.xp, v, self.mask) / self.n_active
-            axpby_mask(self.backend, v.size, y=v, a=0.0, x=self.mask, b=1.0, mask=self.mask, c=-mean)
+            dot_into(self.backend.xp, v, self.mask, self._total, 0)
+            remove_mean(self.backend, v.size, v=v, mask=self.mask, total=self._total,
+                        n_active=self.n_active)
 
     # -- solve ------------------------------------------------------------------
     def solve(self, b, x) -> tuple[int, float]:
         """Solve A x = b (x is overwritten; initial guess 0). Returns (iterations,
-        relative residual).  ``b`` must be zero outside active cells."""
+        relative residual).  ``b`` must be zero outside active cells.
+
+        The CG scalars stay on the device (``hist``; :func:`cg_scalars`); the host reads
+        ||b|| once and the residuals from iteration :attr:`first_check` on, each
+        iteration after that.  On a GPU target that is one iteration before the last
+        solve's count: the host syncs about twice a solve instead of three times an
+        iteration, and iterations it launched past convergence are no-ops, so the
+        iterate, the count and the residual are those of checking every iteration."""
         xp = self.backend.xp
         be = self.backend
         s = self.settings
@@ -384,27 +492,51 @@ class PressureSolver:
         norm_b = math.sqrt(dot(xp, b, b))
         if norm_b == 0.0:
             return 0, 0.0
+        hist = self.hist
+        hist.fill(0.0)
         xp.copyto(self.r, b)
         self._precondition()
         self._project(self.z)
         xp.copyto(self.p, self.z)
-        rz = dot(xp, self.r, self.z)
+        dot_into(xp, self.r, self.z, hist, (0, 0))
         n = x.size
+        first = self.first_check
+        if be.is_gpu_target and self._last_iterations > 1:
+            first = max(first, self._last_iterations - 1)
+        checked = 0
         res = 1.0
         for it in range(1, s.max_iterations + 1):
             self.apply_operator(self.p, self.q)
-            pq = dot(xp, self.p, self.q)
-            if pq <= 0.0 or not math.isfinite(pq):
-                return it, float("nan") if not math.isfinite(pq) else res
-            alpha = rz / pq
-            cg_update(be, n, x=x, r=self.r, p=self.p, q=self.q, alpha=alpha)
-            res = math.sqrt(dot(xp, self.r, self.r)) / norm_b
-            if res <= s.tolerance or not math.isfinite(res):
-                return it, res
+            dot_into(xp, self.p, self.q, hist, (1, it))
+            cg_scalars(be, 1, hist=hist, it=it, stage=0, norm_b=norm_b, tol=s.tolerance)
+            cg_update(be, n, x=x, r=self.r, p=self.p, q=self.q, hist=hist)
+            dot_into(xp, self.r, self.r, hist, (2, it))
+            if it >= first or it == s.max_iterations:
+                stop, res = self._stopped(checked, it, norm_b, res)
+                checked = it
+                if stop:
+                    return stop
             self._precondition()
             self._project(self.z)
-            rz_new = dot(xp, self.r, self.z)
-            beta = rz_new / rz
-            rz = rz_new
-            axpby_mask(be, n, y=self.p, a=1.0, x=self.z, b=beta, mask=self.mask, c=0.0)
+            dot_into(xp, self.r, self.z, hist, (0, it))
+            cg_scalars(be, 1, hist=hist, it=it, stage=1, norm_b=norm_b, tol=s.tolerance)
+            cg_direction(be, n, p=self.p, z=self.z, mask=self.mask, hist=hist)
+        self._last_iterations = s.max_iterations
         return s.max_iterations, res
+
+    def _stopped(self, checked: int, it: int, norm_b: float, res: float):
+        """((iterations, residual) or None, residual of iteration ``it``): the first of
+        iterations checked+1 .. it at which CG stopped (converged, not finite, or broke
+        down with p·q <= 0: then the previous residual), read from the device once."""
+        h = self.backend.to_host(self.hist[:3, checked + 1:it + 1])
+        tol = self.settings.tolerance
+        for col, j in enumerate(range(checked + 1, it + 1)):
+            pq = float(h[1, col])
+            if pq <= 0.0 or not math.isfinite(pq):
+                self._last_iterations = j
+                return (j, float("nan") if not math.isfinite(pq) else res), res
+            res = math.sqrt(float(h[2, col])) / norm_b
+            if res <= tol or not math.isfinite(res):
+                self._last_iterations = j
+                return (j, res), res
+        return None, res

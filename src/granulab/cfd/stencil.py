@@ -57,6 +57,38 @@ def decode_cell(t, ny, nz):
 
 
 @physics
+def decode_run(t, ny, nz, run):
+    """Padded (i, j) and the z range ``k0 .. k1 - 1`` of the ``t``-th run of ``run``
+    cells along z (the interior lines (i, j) in C order, each cut into
+    ceil(nz / run) runs; the last one may be shorter).  ``run = nz``: one index per
+    line (the CPU kernels: contiguous loads, the index decoded once per line);
+    ``run = 1``: one index per cell, in :func:`decode_cell`'s order (the GPU)."""
+    tt = int64(t)
+    per_line = (nz + run - 1) // run
+    line = _quotient(tt, per_line)
+    seg = tt - line * per_line
+    i = _quotient(line, ny)
+    j = line - i * ny
+    k0 = seg * run + 1
+    return i + 1, j + 1, k0, min(k0 + run, nz + 1)
+
+
+@physics
+def neighbour_offsets(i, n, stride, periodic):
+    """(+ offset, - offset) of the flat index to the neighbours of index ``i`` (1 .. n)
+    along an axis of flat ``stride``: +-stride, wrapped on a periodic axis (0 where a
+    periodic axis has one cell: the cell is its own neighbour, as in :func:`shift`)."""
+    up = stride
+    down = -stride
+    if periodic != 0:
+        if i == n:
+            up = -(n - 1) * stride
+        if i == 1:
+            down = (n - 1) * stride
+    return up, down
+
+
+@physics
 def decode_face(t, nx, ny, nz):
     """Component c and padded (i, j, k) of the ``t``-th face.
 
