@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
 
 from ..backend import Backend, kernel, physics
@@ -116,6 +117,33 @@ def particle_cell_weights_body(i, x, radius, lo, h, dims, model, offsets, cell, 
                     s += 1
 
 
+@kernel
+def scatter_column_body(g, cell, share, values, out_t, per):
+    """out_t[col, c] += values[i, col] share[i, s] for every piece (i, s) in cell c and
+    the columns col = g per .. g per + per - 1, added in particle order (i, then s): the
+    sums of ``np.bincount`` over the raveled pieces, bit for bit.  cell, share (N, S);
+    values (N, k); out_t (k, ncell), zeroed by the caller (a row per column, so that two
+    threads never write one cache line).  One index per group of columns: the groups run
+    in parallel, and the columns of a group are independent chains of additions that
+    overlap in one pass over the pieces (a single chain waits on each add: 2 ns a piece)."""
+    c1 = min(g * per + per, values.shape[1])
+    for i in range(cell.shape[0]):
+        for s in range(cell.shape[1]):
+            c = cell[i, s]
+            a = share[i, s]
+            for col in range(g * per, c1):
+                out_t[col, c] += values[i, col] * a
+
+
+@kernel
+def scatter_volume_body(t, cell, weight, out):
+    """out[c] += weight[i, s] for every piece in cell c, in particle order (one index:
+    the bincount of :meth:`VoidFraction.solid_volume`, bit for bit, in one pass)."""
+    for i in range(cell.shape[0]):
+        for s in range(cell.shape[1]):
+            out[cell[i, s]] += weight[i, s]
+
+
 class VoidFraction:
     """Per-particle piece weights on a grid, gas fraction and source distribution."""
 
@@ -136,6 +164,7 @@ class VoidFraction:
         self.eps_min = eps_min
         self.cell = xp.zeros((0, self.S), dtype=np.int64)
         self.weight = xp.zeros((0, self.S))
+        self._share = None  # weight rows normalised to 1, cached until the next update()
 
     def update(self, x, radius) -> None:
         """Recompute the pieces for particle positions x (N,3) and radii (N,)."""
@@ -146,11 +175,23 @@ class VoidFraction:
         particle_cell_weights_body(self.be, n, x=x, radius=radius, lo=self.lo, h=self.h,
             dims=self.dims, model=self.model_id, offsets=self.offsets, cell=self.cell,
             weight=self.weight)
+        self._share = None
 
     def solid_volume(self):
         """(ncell,) particle volume per cell [m^3] (C order, z fastest)."""
         xp = self.be.xp
+        if self.be.name == "cpu":
+            out = np.zeros(self.ncell)
+            scatter_volume_body(self.be, 1, cell=self.cell, weight=self.weight, out=out)
+            return out
         return xp.bincount(self.cell.ravel(), weights=self.weight.ravel(), minlength=self.ncell)
+
+    def shares(self):
+        """(N, S) the pieces' weights over their particle's sum (rows sum to 1)."""
+        if self._share is None or self._share.shape != self.weight.shape:
+            xp = self.be.xp
+            self._share = self.weight / xp.sum(self.weight, axis=1, keepdims=True)
+        return self._share
 
     def gas_fraction(self, open_fraction=None):
         """(ncell,) eps_g = 1 - V_solid / (open_fraction V_cell), clipped to [eps_min, 1]."""
@@ -163,10 +204,26 @@ class VoidFraction:
         """Spread per-particle vectors values (N, k) to cells with the same weights:
         returns (ncell, k), whose sum over cells equals the sum over particles."""
         xp = self.be.xp
-        share = self.weight / xp.sum(self.weight, axis=1, keepdims=True)  # (N, S), rows sum to 1
-        idx = self.cell.ravel()
-        out = xp.zeros((self.ncell, values.shape[1]))
-        for k in range(values.shape[1]):
-            out[:, k] = xp.bincount(idx, weights=(values[:, k:k + 1] * share).ravel(),
-                                    minlength=self.ncell)
-        return out
+        share = self.shares()
+        k = values.shape[1]
+        if self.be.name == "cpu":
+            # one pass over the pieces per thread, the columns split over the threads
+            # (was: k bincounts over k (N, S) temporaries, 4x the traffic, one thread)
+            out_t = np.zeros((k, self.ncell))
+            # one column per chunk (the backend hands prange out in chunks of 128 indices)
+            chunk = numba.get_parallel_chunksize()
+            numba.set_parallel_chunksize(1)
+            try:
+                per = -(-k // max(1, self.be.threads))
+                scatter_column_body(self.be, -(-k // per), serial=self.be.threads == 1,
+                                    cell=self.cell, share=share,
+                                    values=np.ascontiguousarray(values, dtype=np.float64),
+                                    out_t=out_t, per=per)
+            finally:
+                numba.set_parallel_chunksize(chunk)
+            return np.ascontiguousarray(out_t.T)
+        # one bincount over (cell, column) bins: each bin adds its pieces in the same
+        # (particle) order as a bincount per column
+        idx = (self.cell[:, :, None] * k + xp.arange(k)[None, None, :]).ravel()
+        w = (share[:, :, None] * values[:, None, :]).ravel()
+        return xp.bincount(idx, weights=w, minlength=self.ncell * k).reshape(self.ncell, k)
