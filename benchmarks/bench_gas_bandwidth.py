@@ -172,6 +172,9 @@ def pressure_kernels(gas, backend):
             norm_b=1.0, tol=1e-30), None)
     out["dot p.q"] = (lambda: P.dot(xp, ps.p, ps.q), N * B * 2)
     out["dot r.r"] = (lambda: P.dot(xp, ps.r, ps.r), N * B * 1)
+    if hasattr(P, "dot_into"):   # the solve's dots: the result stays on the device
+        out["dot p.q (on the device)"] = (lambda: P.dot_into(xp, ps.p, ps.q, ps.hist, (1, 1)),
+                                          N * B * 2)
     out["V-cycle (whole preconditioner)"] = (lambda: ps._precondition(), None)
     rhs = gas.rhs.copy()
     out["solve (whole PCG)"] = (lambda: ps.solve(rhs, x), None)

@@ -6,7 +6,9 @@
 #      laptop cohesive bottom-spray case (agglomerates) on the GPU for 0.01 s;
 #   4. liquid bridges (issue 13): the wet parity test's case on cpu and cuda (films, bridges,
 #      tallies), the wall film cells' parity case, and the laptop wet rotor (rotor/rotor_small_wet) on the GPU for 0.01 s;
-#   5. results as JSON lines into $OUT/gpu_check.jsonl.
+#   5. the gas side against the memory floor (issue 16, item 2): the pressure-solve and
+#      coupling kernels of the seed-size top-spray grid, GB/s per kernel on the GPU;
+#   6. results as JSON lines into $OUT/gpu_check.jsonl.
 # Carry .whl (../shared/gpu/fetch-wheels.sh) for pydantic; the GPU image has the rest.
 set -uo pipefail
 OUT="${OUT:-/tmp/gpu_out}"; mkdir -p "$OUT"
@@ -146,3 +148,7 @@ for dev in cuda cpu; do
   echo "{\"check\": \"wet_rotor_small_0.01s\", \"device\": \"$dev\", \"rc\": $rc, \"wall_s\": $(python3 -c "print(round($t1 - $t0, 2))")}" \
     | tee -a "$OUT/gpu_check.jsonl"
 done
+# gas-side bandwidth (issue 16, Build item 2): each pressure-solve and coupling kernel of the
+# borner_top_spray grid (65 892 cells, 100 000 particles) timed alone, GB/s (H100: ~3 TB/s)
+timeout 300 python3 benchmarks/bench_gas_bandwidth.py top_spray/borner_top_spray --device cuda \
+  --repeat 20 2>&1 | tail -1 | tee -a "$OUT/gpu_check.jsonl"
