@@ -13,6 +13,12 @@ coarsening factor along the face normal (rediscretisation with the averaged
 coefficient), piecewise-constant prolongation and its transpose (sum) as restriction,
 red-black Gauss-Seidel smoothing, symmetric V-cycle (so that it is a valid CG
 preconditioner).
+
+Layout (issue 16, benchmarks/README.md "The gas side against the memory floor"): the
+stencil kernels take one index per run of cells along z -- a whole z line on the CPU,
+one cell on the GPU (``PressureSolver._runs``) -- with the same arithmetic either way;
+the CG scalars live on the device (``hist``, :func:`cg_scalars`), the host reads the
+residual only where it decides (``first_check``).
 """
 from __future__ import annotations
 
@@ -46,6 +52,21 @@ class PressureSettings:
     preconditioner : 'multigrid' | 'none'
     """
 
+    # The tolerance is relative to ||b||, the divergence the predictor left (b = -net/Δt,
+    # cfd/momentum.py continuity_balance), so the continuity error a solve leaves is a
+    # fixed fraction of what the step produced; the scheme is incremental (the predictor
+    # holds the previous pressure, the unknown is the increment φ), so that error is not
+    # carried on: the next step's predictor divergence contains it and its projection
+    # removes it.  Measured (benchmarks/README.md, "Pressure-solve tolerance"): on the
+    # borner_top_spray run 5.9 / 7.0 / 8.0 / 9.0 / 10.1 MG-PCG iterations at 1e-6 ... 1e-10,
+    # continuity error per step 3.7e-8 / 1.9e-9 / 2.4e-10 / 3.1e-11 / 2.1e-12 of the flux
+    # scale; the dense fixed beds of tests/test_bed_ends.py read the same drop to 1e-9
+    # relative from 1e-5 to 1e-10, and the terminal-velocity and Ergun tests of
+    # tests/test_coupling.py pass at 1e-5 and 1e-6.  The case default stays 1e-8
+    # (config/gas_schema.py; 1e-9 here for direct use) until the transient validations
+    # (U_mf sweep, bubbling bed) have been rerun at 1e-6, which would save 2 of 8
+    # iterations.  A warm start from the previous increment does not help: φ_{n-1} leaves a
+    # residual 1.8 ||b|| (median), worse than zero.
     tolerance: float = 1e-9
     max_iterations: int = 300
     sweeps: int = 2
