@@ -134,8 +134,9 @@ def pressure_kernels(gas, backend):
         # one colour: reads x (all: neighbours), b and G of the colour's cells -- but a
         # cache line holds both colours, so b, G and x are streamed whole -- writes half of x
         # (whole lines written back)
-        out[f"smooth colour {color}"] = (lambda color=color: P.mg_smooth(be, launch["n"], serial=launch.get("serial"), x=lv.x, b=lv.b,
-            G=lv.G, color=color, **dims), nc * B * (1 + 1 + 3 + 1))
+        out[f"smooth colour {color}"] = (lambda color=color: P.mg_smooth(
+            be, launch["n"], serial=launch.get("serial"), x=lv.x, b=lv.b, G=lv.G, color=color,
+            **dims), nc * B * (1 + 1 + 3 + 1))
     if len(ps.levels) > 1:
         co = ps.levels[1]
         ncs, f = co.shape, co.factors
