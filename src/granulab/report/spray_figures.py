@@ -126,7 +126,8 @@ def fig_compartments(results, series: dict) -> FigureOut | None:
     fk = [comp["compartments"][names[k]].get("collision_frequency") for k in occupied]
     a1.bar([names[k] for k in occupied], [np.nan if v is None else v for v in fk], color=_COLOURS[2])
     a1.set_ylabel("collision frequency [1/s]")
-    a1.set_yscale("log")
+    if any(v is not None and v > 0 for v in fk):  # a log axis needs a positive value
+        a1.set_yscale("log")
     a1.set_title("Collision frequency (002 §4.1.3)")
     out.png = render_png(fig)
     return out
