@@ -122,6 +122,77 @@ def test_momentum_solve_tolerance_is_far_below_the_time_error():
     assert loose.sweeps_total < 0.6 * tight.sweeps_total, (loose.sweeps_total, tight.sweeps_total)
 
 
+def _rich_gas(periodic):
+    # every kind of face the predictor knows: a partial inlet and an outlet (whose side
+    # faces see outlet ghosts), a moving wall (wall-ghost values), fixed walls, a jet,
+    # solid cells (geometry), a periodic axis, ε and β varying from cell to cell, an
+    # eddy viscosity and a swirling velocity field
+    from granulab.cfd import MovingWall
+
+    grid = StaggeredGrid((7, 6, 9), 0.01, periodic=(False, periodic, False))
+    jet = Jet("nozzle", position=(0.035, 0.03, 0.07), direction=(0, 0, -1),
+              mass_flow=1e-3, diameter=0.004)
+
+    def open_space(pts):
+        return np.linalg.norm(pts[:, :2] - 0.035, axis=1) > 0.004  # a solid post (z axis)
+
+    bounds = [InletZone("plate", "z-", velocity=0.3, region=lambda pts: pts[:, 0] < 0.05),
+              Outlet("top", "z+")]
+    if not periodic:
+        bounds.append(MovingWall("lid", "y+", velocity=(0.2, 0.0, 0.1)))
+    model = GasModel(grid, jets=[jet], transport_scalars=False, time_scheme="semi_implicit",
+                     boundaries=bounds, geometry=open_space)
+    gas = GasSolver(model, BE)
+    rng = np.random.default_rng(7)
+    N = grid.n_padded
+    gas.vel[:] = rng.normal(0.0, 0.4, 3 * N)
+    gas.eps_old[:] = rng.uniform(0.4, 1.0, N)
+    gas.eps_new[:] = rng.uniform(0.4, 1.0, N)
+    gas.beta_array[:] = rng.uniform(0.0, 3e3, N)
+    gas.source[:] = rng.normal(0.0, 50.0, 3 * N)
+    gas.nu_eff[:] = gas.nu * rng.uniform(1.0, 20.0, N)
+    gas.pressure[:] = rng.normal(0.0, 5.0, N)
+    return gas, rng
+
+
+@pytest.mark.parametrize("periodic", [False, True])
+def test_coefficient_form_is_the_sweep(periodic):
+    # The GMRES products of the semi-implicit solve use the sweep's affine map in
+    # coefficient form, J(w) = const + C w (momentum.py mode 3, a 7-point stencil per face,
+    # upwind_product); the reference is the sweep itself (mode 2), evaluated from the
+    # face values w.  For random w they agree to round-off (1e-13 of |J|), on every face
+    # the predictor visits, for every boundary kind, solid cells, a jet and a periodic axis.
+    from granulab.cfd.momentum import momentum_predictor, upwind_product
+
+    gas, rng = _rich_gas(periodic)
+    grid = gas.grid
+    n, N, dt = grid.n_face_threads, grid.n_padded, 2e-3
+    kw = dict(vel=gas.vel, hist=gas.history, G=gas.conductance, pressure=gas.pressure,
+              eps_old=gas.eps_old, eps_new=gas.eps_new, open_frac=gas.open_fraction,
+              beta=gas.beta_array, source=gas.source, jet_momentum=gas.jet_momentum,
+              mass_source=gas.mass_source, nu_eff=gas.nu_eff, flags=gas.flags,
+              face_bc=gas.face_bc, coef=gas._coef, const=gas._const, dims=gas.dims, h=gas.h,
+              dt=dt, inv_rho=1.0 / gas.rho, gx=0.0, gy=0.0, gz=-9.81, c_new=1.0, c_old=0.0,
+              scheme=gas.momentum_scheme)
+    u1 = np.full(3 * N, np.nan)
+    momentum_predictor(BE, n, w=gas.vel, vel_star=u1, mode=3, **kw)
+    visited = np.isfinite(u1)
+    assert visited.sum() > 0.9 * n
+    assert np.any(gas._coef[6] != 0.0) and np.count_nonzero(gas._coef[:6]) > 4 * n
+    y = np.zeros(3 * N)
+    for trial in range(3):
+        w = gas.vel.copy() if trial == 0 else rng.normal(0.0, 0.5, 3 * N)
+        ref = np.full(3 * N, np.nan)
+        momentum_predictor(BE, n, w=w, vel_star=ref, mode=2, **kw)
+        assert np.array_equal(np.isfinite(ref), visited)
+        upwind_product(BE, n, coef=gas._coef, x=w, y=y, dims=gas.dims)
+        got = gas._const + w - y
+        err = np.abs(got[visited] - ref[visited]).max() / np.abs(ref[visited]).max()
+        assert err < 1e-13, (trial, err)
+        if trial == 0:  # J(u) is the first sweep's u1
+            assert np.abs(u1[visited] - ref[visited]).max() < 1e-13 * np.abs(ref[visited]).max()
+
+
 def test_semi_implicit_settings_are_checked():
     assert GasNumerics(time_scheme="semi_implicit").implicit_cfl == 2.0
     grid = StaggeredGrid((2, 2, 4), 0.01)

@@ -30,7 +30,8 @@ from __future__ import annotations
 from granulab.backend import kernel, physics
 
 from .stencil import (ADVECTION_SCHEMES, FLUID, INLET, OUTLET, axis_flag, axis_size, cell_flat,
-                      component, decode_cell, face_context, face_value, shift)
+                      component, decode_cell, face_context, face_value, neighbour_offsets,
+                      shift)
 
 UPWIND = ADVECTION_SCHEMES["upwind"]
 
@@ -103,6 +104,120 @@ def _drag_share(i, j, k, d, s, flags, nx, ny, nz, px, py, pz):
 
 
 @physics
+def _along_fluxes(vel, eps_old, f, P, E, fw, fe):
+    """(m_+, m_-) [m/s·ε]: the mass fluxes through the + and - ends of face f's control
+    volume along its own axis (cells E and P; ``fw``, ``fe`` the faces before and after f)."""
+    v0 = vel[f]
+    return eps_old[E] * 0.5 * (v0 + vel[fe]), eps_old[P] * 0.5 * (vel[fw] + v0)
+
+
+@physics(inline=True)
+def _cross_fluxes(vel, eps_old, nu_eff, i, j, k, ie, je, ke, d, P, E, N, nx, ny, nz, px, py,
+                  pz):
+    """The + and - sides of face (P|E)'s control volume across axis d != its own:
+    (Pp, Ep, Pm, Em) the cells beside P and E, whether each side is a domain-boundary
+    ghost, the mass fluxes m_+-, [m/s·ε] and the diffusion coefficients (ε ν)_+- [m²/s]
+    (the four cells' means; at a ghost the interior cells mirror it)."""
+    n_d = axis_size(d, nx, ny, nz)
+    per_d = axis_flag(d, px, py, pz)
+    idd = component(i, j, k, d)
+    a, b, e = shift(i, j, k, d, 1, nx, ny, nz, px, py, pz)
+    Pp = cell_flat(a, b, e, ny, nz)
+    a, b, e = shift(ie, je, ke, d, 1, nx, ny, nz, px, py, pz)
+    Ep = cell_flat(a, b, e, ny, nz)
+    a, b, e = shift(i, j, k, d, -1, nx, ny, nz, px, py, pz)
+    Pm = cell_flat(a, b, e, ny, nz)
+    a, b, e = shift(ie, je, ke, d, -1, nx, ny, nz, px, py, pz)
+    Em = cell_flat(a, b, e, ny, nz)
+    plus_ghost = per_d == 0 and idd == n_d
+    minus_ghost = per_d == 0 and idd == 1
+    # mirrored cell indices for ε and ν at the edges
+    Ppc = P if plus_ghost else Pp
+    Epc = E if plus_ghost else Ep
+    Pmc = P if minus_ghost else Pm
+    Emc = E if minus_ghost else Em
+    eps_ep = 0.25 * (eps_old[P] + eps_old[E] + eps_old[Ppc] + eps_old[Epc])
+    eps_em = 0.25 * (eps_old[P] + eps_old[E] + eps_old[Pmc] + eps_old[Emc])
+    enu_p = 0.25 * (eps_old[P] * nu_eff[P] + eps_old[E] * nu_eff[E]
+                    + eps_old[Ppc] * nu_eff[Ppc] + eps_old[Epc] * nu_eff[Epc])
+    enu_m = 0.25 * (eps_old[P] * nu_eff[P] + eps_old[E] * nu_eff[E]
+                    + eps_old[Pmc] * nu_eff[Pmc] + eps_old[Emc] * nu_eff[Emc])
+    m_p = eps_ep * 0.5 * (vel[d * N + P] + vel[d * N + E])
+    m_m = eps_em * 0.5 * (vel[d * N + Pm] + vel[d * N + Em])
+    return Pp, Ep, Pm, Em, plus_ghost, minus_ghost, m_p, m_m, enu_p, enu_m
+
+
+@physics
+def _outlet_side(flags, a, b):
+    """True where both ghost cells beside a face are outlet cells (zero-gradient side)."""
+    return flags[a] == OUTLET and flags[b] == OUTLET
+
+
+@physics(inline=True)
+def upwind_stencil(vel, i, j, k, c, ie, je, ke, P, E, f, N, nx, ny, nz, px, py, pz, h,
+                   eps_old, nu_eff, flags, face_bc, coef):
+    """The upwind operator of interior face f in coefficient form,
+
+        L_up(w)_f = Σ_nb a_nb w_nb + a_f w_f + r_f      [m/s²·ε],
+
+    exactly :func:`face_transport`'s ``-adv + diff`` with ``scheme`` upwind, linear in
+    ``w`` for the fixed mass fluxes of ``vel``.  Writes a_nb into ``coef[2 d, f]`` (the
+    + neighbour along axis d) and ``coef[2 d + 1, f]`` (the - neighbour), 0 where the
+    neighbour is a wall ghost (its mirror value 2 w_wall - w_f folds into a_f and r_f),
+    and returns (a_f, r_f, D, L): D the Jacobi diagonal of :func:`face_transport` (its
+    ``dg``: a_f without the outflow through a wall ghost's side) and L = L_up(vel)_f."""
+    a_f = 0.0
+    r_f = 0.0
+    dg = 0.0
+    lu = 0.0
+    for d in range(3):
+        h_d = h[d]
+        hh = h_d * h_d
+        if d == c:
+            a, b, e = shift(i, j, k, c, -1, nx, ny, nz, px, py, pz)
+            fw = c * N + cell_flat(a, b, e, ny, nz)
+            m_p, m_m = _along_fluxes(vel, eps_old, f, P, E, fw, c * N + E)
+            a_p = -min(m_p, 0.0) / h_d + eps_old[E] * nu_eff[E] / hh
+            a_m = max(m_m, 0.0) / h_d + eps_old[P] * nu_eff[P] / hh
+            coef[2 * d, f] = a_p
+            coef[2 * d + 1, f] = a_m
+            a_f -= a_p + a_m
+            dg -= a_p + a_m
+            lu += a_p * vel[c * N + E] + a_m * vel[fw]
+            continue
+        Pp, Ep, Pm, Em, plus_ghost, minus_ghost, m_p, m_m, enu_p, enu_m = _cross_fluxes(
+            vel, eps_old, nu_eff, i, j, k, ie, je, ke, d, P, E, N, nx, ny, nz, px, py, pz)
+        if plus_ghost:
+            coef[2 * d, f] = 0.0
+            if not _outlet_side(flags, Pp, Ep):
+                # -m (w_wall - w_f)/h + (ε ν)(2 w_wall - 2 w_f)/h²
+                a_g = -m_p / h_d + 2.0 * enu_p / hh
+                r_f += a_g * 0.5 * (face_bc[c * N + Pp] + face_bc[c * N + Ep])
+                a_f -= a_g
+                dg += min(m_p, 0.0) / h_d - 2.0 * enu_p / hh
+        else:
+            a_p = -min(m_p, 0.0) / h_d + enu_p / hh
+            coef[2 * d, f] = a_p
+            a_f -= a_p
+            dg -= a_p
+            lu += a_p * vel[c * N + Pp]
+        if minus_ghost:
+            coef[2 * d + 1, f] = 0.0
+            if not _outlet_side(flags, Pm, Em):
+                a_g = m_m / h_d + 2.0 * enu_m / hh
+                r_f += a_g * 0.5 * (face_bc[c * N + Pm] + face_bc[c * N + Em])
+                a_f -= a_g
+                dg -= max(m_m, 0.0) / h_d + 2.0 * enu_m / hh
+        else:
+            a_m = max(m_m, 0.0) / h_d + enu_m / hh
+            coef[2 * d + 1, f] = a_m
+            a_f -= a_m
+            dg -= a_m
+            lu += a_m * vel[c * N + Pm]
+    return a_f, r_f, dg, lu + a_f * vel[f] + r_f
+
+
+@physics(inline=True)
 def face_transport(vel, w, i, j, k, c, ie, je, ke, P, E, f, N, n_c, per_c, ic, nx, ny, nz,
                    px, py, pz, h, eps_old, nu_eff, flags, face_bc, scheme):
     """(adv, diff, dg) of interior face f of component c: the advective-form advection
@@ -132,8 +247,7 @@ def face_transport(vel, w, i, j, k, c, ie, je, ke, P, E, f, N, n_c, per_c, ic, n
                 up2 = w[c * N + cell_flat(a, b, e, ny, nz)]
             else:
                 up2 = up1
-            m_p = eps_old[E] * 0.5 * (v0 + vel[c * N + E])
-            m_m = eps_old[P] * 0.5 * (vel[c * N + Wc] + v0)
+            m_p, m_m = _along_fluxes(vel, eps_old, f, P, E, c * N + Wc, c * N + E)
             if m_p >= 0.0:
                 q_p = face_value(um1, u0, up1, scheme)
             else:
@@ -151,34 +265,12 @@ def face_transport(vel, w, i, j, k, c, ie, je, ke, P, E, f, N, n_c, per_c, ic, n
         n_d = axis_size(d, nx, ny, nz)
         per_d = axis_flag(d, px, py, pz)
         idd = component(i, j, k, d)
-        # cells beside P and E across d (clamped: ghosts mirror the interior)
-        a, b, e = shift(i, j, k, d, 1, nx, ny, nz, px, py, pz)
-        Pp = cell_flat(a, b, e, ny, nz)
-        a, b, e = shift(ie, je, ke, d, 1, nx, ny, nz, px, py, pz)
-        Ep = cell_flat(a, b, e, ny, nz)
-        a, b, e = shift(i, j, k, d, -1, nx, ny, nz, px, py, pz)
-        Pm = cell_flat(a, b, e, ny, nz)
-        a, b, e = shift(ie, je, ke, d, -1, nx, ny, nz, px, py, pz)
-        Em = cell_flat(a, b, e, ny, nz)
-        plus_ghost = per_d == 0 and idd == n_d
-        minus_ghost = per_d == 0 and idd == 1
-        # mirrored cell indices for ε and ν at the edges
-        Ppc = P if plus_ghost else Pp
-        Epc = E if plus_ghost else Ep
-        Pmc = P if minus_ghost else Pm
-        Emc = E if minus_ghost else Em
-        eps_ep = 0.25 * (eps_old[P] + eps_old[E] + eps_old[Ppc] + eps_old[Epc])
-        eps_em = 0.25 * (eps_old[P] + eps_old[E] + eps_old[Pmc] + eps_old[Emc])
-        enu_p = 0.25 * (eps_old[P] * nu_eff[P] + eps_old[E] * nu_eff[E]
-                        + eps_old[Ppc] * nu_eff[Ppc] + eps_old[Epc] * nu_eff[Epc])
-        enu_m = 0.25 * (eps_old[P] * nu_eff[P] + eps_old[E] * nu_eff[E]
-                        + eps_old[Pmc] * nu_eff[Pmc] + eps_old[Emc] * nu_eff[Emc])
-        m_p = eps_ep * 0.5 * (vel[d * N + P] + vel[d * N + E])
-        m_m = eps_em * 0.5 * (vel[d * N + Pm] + vel[d * N + Em])
+        Pp, Ep, Pm, Em, plus_ghost, minus_ghost, m_p, m_m, enu_p, enu_m = _cross_fluxes(
+            vel, eps_old, nu_eff, i, j, k, ie, je, ke, d, P, E, N, nx, ny, nz, px, py, pz)
         # + side
         if plus_ghost:
             wall = 0.5 * (face_bc[c * N + Pp] + face_bc[c * N + Ep])
-            if flags[Pp] == OUTLET and flags[Ep] == OUTLET:
+            if _outlet_side(flags, Pp, Ep):
                 up1 = u0
                 q_p = u0
             else:
@@ -190,7 +282,7 @@ def face_transport(vel, w, i, j, k, c, ie, je, ke, P, E, f, N, n_c, per_c, ic, n
         # - side
         if minus_ghost:
             wall = 0.5 * (face_bc[c * N + Pm] + face_bc[c * N + Em])
-            if flags[Pm] == OUTLET and flags[Em] == OUTLET:
+            if _outlet_side(flags, Pm, Em):
                 um1 = u0
                 q_m = u0
             else:
@@ -224,22 +316,23 @@ def face_transport(vel, w, i, j, k, c, ie, je, ke, P, E, f, N, n_c, per_c, ic, n
         # diagonal of the upwind operator: inflow through a side, twice the
         # diffusion towards a mirrored wall ghost, nothing towards an outlet ghost
         if plus_ghost:
-            if not (flags[Pp] == OUTLET and flags[Ep] == OUTLET):
+            if not _outlet_side(flags, Pp, Ep):
                 dg += min(m_p, 0.0) / h_d - 2.0 * enu_p / (h_d * h_d)
         else:
             dg += min(m_p, 0.0) / h_d - enu_p / (h_d * h_d)
         if minus_ghost:
-            if not (flags[Pm] == OUTLET and flags[Em] == OUTLET):
+            if not _outlet_side(flags, Pm, Em):
                 dg += -max(m_m, 0.0) / h_d - 2.0 * enu_m / (h_d * h_d)
         else:
             dg += -max(m_m, 0.0) / h_d - enu_m / (h_d * h_d)
     return adv, diff, dg
 
 
-@kernel
+@kernel(constants=("mode", "scheme"))
 def momentum_predictor(t, vel, w, vel_star, hist, G, pressure, eps_old, eps_new, open_frac,
                        beta, source, jet_momentum, mass_source, nu_eff, flags, face_bc,
-                       dims, h, dt, inv_rho, gx, gy, gz, c_new, c_old, scheme, mode):
+                       coef, const, dims, h, dt, inv_rho, gx, gy, gz, c_new, c_old, scheme,
+                       mode):
     """u* and the level-0 pressure conductance G of face t (all three components).
 
     ``face_bc`` (face layout) holds the superficial inlet velocity on inlet faces and,
@@ -255,7 +348,13 @@ def momentum_predictor(t, vel, w, vel_star, hist, G, pressure, eps_old, eps_new,
     mode 1: ``hist`` = L_s(u) - L_up(u) and the first sweep from u* = u;
     mode 2: one sweep from the iterate ``w``:
     u*_new = (ε' u + Δt [L_up(w) - D w + hist + ...]) / (ε' + Δt β/ρ - Δt D), D the
-    diagonal of L_up (<= 0, so each sweep contracts the error by Δt|D| / (ε' + Δt|D|))."""
+    diagonal of L_up (<= 0, so each sweep contracts the error by Δt|D| / (ε' + Δt|D|));
+    mode 3: mode 1, and the sweep's affine map J(w) = const + C w in coefficient form
+    (:func:`upwind_stencil`): ``coef`` (7, 3N) the six neighbours' and the face's own
+    coefficients of C (slot 6 the face), ``const`` (3N,) [m/s]; a face without a
+    momentum equation (boundary, solid) gets C = 0 and const = its u*, so that
+    J(w) = :func:`upwind_product`'s form for every face the kernel visits.  ``coef``
+    and ``const`` are not touched in the other modes."""
     nx, ny, nz, px, py, pz, N, c, i, j, k, n_c, per_c, ic, P, f = face_context(t, dims)
     if per_c != 0 and ic == 0:
         return
@@ -275,6 +374,8 @@ def momentum_predictor(t, vel, w, vel_star, hist, G, pressure, eps_old, eps_new,
         if flags[inner] != FLUID:
             vel_star[f] = 0.0
             G[f] = 0.0
+            if mode == 3:
+                _fixed_face(coef, const, f, 0.0)
             return
         kind = flags[ghost]
         e_in = eps_new[inner]
@@ -289,36 +390,47 @@ def momentum_predictor(t, vel, w, vel_star, hist, G, pressure, eps_old, eps_new,
         else:
             vel_star[f] = 0.0
             G[f] = 0.0
+        if mode == 3:
+            _fixed_face(coef, const, f, vel_star[f])
         return
     if flags[P] != FLUID or flags[E] != FLUID:
         vel_star[f] = 0.0
         G[f] = 0.0
         hist[f] = 0.0
+        if mode == 3:
+            _fixed_face(coef, const, f, 0.0)
         return
     # ---- interior face
     u0 = vel[f]
     adv = 0.0
     diff = 0.0
-    adv_u = 0.0
-    diff_u = 0.0
+    lup = 0.0  # L_up(w)_f (semi-implicit modes)
+    a_f = 0.0
+    r_f = 0.0
     w_f = u0
     if mode == 0:
         adv, diff, dg = face_transport(vel, vel, i, j, k, c, ie, je, ke, P, E, f, N, n_c,
                                        per_c, ic, nx, ny, nz, px, py, pz, h, eps_old, nu_eff,
                                        flags, face_bc, scheme)
     else:
-        if mode == 1:
+        if mode != 2:
             adv, diff, dg = face_transport(vel, vel, i, j, k, c, ie, je, ke, P, E, f, N, n_c,
                                            per_c, ic, nx, ny, nz, px, py, pz, h, eps_old,
                                            nu_eff, flags, face_bc, scheme)
             src = vel
         else:
             src = w
-        adv_u, diff_u, dg = face_transport(vel, src, i, j, k, c, ie, je, ke, P, E, f, N, n_c,
-                                           per_c, ic, nx, ny, nz, px, py, pz, h, eps_old,
-                                           nu_eff, flags, face_bc, UPWIND)
-        if mode == 1:
-            hist[f] = (-adv + diff) - (-adv_u + diff_u)
+        if mode == 3:
+            a_f, r_f, dg, lup = upwind_stencil(vel, i, j, k, c, ie, je, ke, P, E, f, N, nx,
+                                               ny, nz, px, py, pz, h, eps_old, nu_eff, flags,
+                                               face_bc, coef)
+        else:
+            adv_u, diff_u, dg = face_transport(vel, src, i, j, k, c, ie, je, ke, P, E, f, N,
+                                               n_c, per_c, ic, nx, ny, nz, px, py, pz, h,
+                                               eps_old, nu_eff, flags, face_bc, UPWIND)
+            lup = -adv_u + diff_u
+        if mode != 2:
+            hist[f] = (-adv + diff) - lup
         w_f = src[f]
     # ---- sources: cell values to the face; a cell whose other face along c is not
     # predicted gives this face its whole source (Σ_faces V s_f = Σ_cells V s)
@@ -356,12 +468,51 @@ def momentum_predictor(t, vel, w, vel_star, hist, G, pressure, eps_old, eps_new,
         ab = c_new * expl - c_old * hist[f]
         hist[f] = expl
     else:
-        ab = (-adv_u + diff_u) - dg * w_f + hist[f]
+        ab = lup - dg * w_f + hist[f]
         bo -= dg
     rhs = ab + e_p * (g_c - (pressure[E] - pressure[P]) * inv_rho / h_c) + s_f * inv_rho
     vel_star[f] = predicted_velocity(e_new, u0, dt, rhs, bo)
+    if mode == 3:
+        # J(w) = (ε' u + Δt [Σ a_nb w_nb + (a_f - D) w_f + r_f + hist + ...]) / (ε' + Δt bo)
+        scale = dt / (e_new + dt * bo)
+        for q in range(6):
+            coef[q, f] *= scale
+        coef[6, f] = (a_f - dg) * scale
+        const[f] = predicted_velocity(e_new, u0, dt, rhs - (ab - hist[f]) + r_f, bo)
     phi_f = min(open_frac[P], open_frac[E])
     G[f] = projection_coefficient(phi_f, e_new, dt, (beta_f + ms_f) * inv_rho, e_p) * area / h_c
+
+
+@physics
+def _fixed_face(coef, const, f, value):
+    """A face without a momentum equation in coefficient form: J(w)_f = value."""
+    for q in range(7):
+        coef[q, f] = 0.0
+    const[f] = value
+
+
+@kernel
+def upwind_product(t, coef, x, y, dims):
+    """y = x - C x on face t, C the semi-implicit sweep's linear part in coefficient form
+    (:func:`momentum_predictor` mode 3), a 7-point stencil per face component: the
+    operator (I - C) of the momentum system (I - C) u* = const.  Faces the predictor does
+    not visit (a periodic axis's duplicate face 0) are not written."""
+    nx, ny, nz, px, py, pz, N, c, i, j, k, n_c, per_c, ic, P, f = face_context(t, dims)
+    if per_c != 0 and ic == 0:
+        return
+    if per_c == 0 and (ic == 0 or ic == n_c):
+        y[f] = x[f]
+        return
+    sy = nz + 2
+    sx = (ny + 2) * sy
+    ex, wx = neighbour_offsets(i, nx, sx, px)
+    ey, wy = neighbour_offsets(j, ny, sy, py)
+    ez, wz = neighbour_offsets(k, nz, 1, pz)
+    acc = coef[6, f] * x[f]
+    acc += coef[0, f] * x[f + ex] + coef[1, f] * x[f + wx]
+    acc += coef[2, f] * x[f + ey] + coef[3, f] * x[f + wy]
+    acc += coef[4, f] * x[f + ez] + coef[5, f] * x[f + wz]
+    y[f] = x[f] - acc
 
 
 @physics

@@ -22,7 +22,8 @@ from .grid import cell_centred_velocity
 from .krylov import gmres
 from .errors import CFDDivergenceError, CFDInputError, PressureSolveError
 from .model import GasModel
-from .momentum import continuity_balance, momentum_predictor, velocity_correction
+from .momentum import (continuity_balance, momentum_predictor, upwind_product,
+                       velocity_correction)
 from .pressure import PressureSolver
 from .scalars import scalar_boundary_flow, scalar_transport
 from .stencil import FLUID, OUTLET, scheme_code
@@ -115,9 +116,16 @@ class GasSolver:
             grid.face_values(vel, c)[...] = model.initial_velocity[c]
         self.vel = be.asarray(vel)
         self.vel_star = xp.zeros(3 * N)
-        # the Jacobi iterate of the semi-implicit predictor
-        self._vel_iter = None
-        self._vel_c0 = None
+        # the semi-implicit momentum system in coefficient form (momentum.py mode 3):
+        # C (7, 3N) and const (3N,), and the product's output; (7, 1) / (1,) stand-ins
+        # for the explicit step, which never touches them
+        if model.semi_implicit:
+            self._coef = xp.zeros((7, 3 * N))
+            self._const = xp.zeros(3 * N)
+        else:
+            self._coef = xp.zeros((7, 1))
+            self._const = xp.zeros(1)
+        self._product = None
         self.momentum_sweeps = 0
         self.history = xp.zeros(3 * N)
         self.conductance = xp.zeros(3 * N)
@@ -292,7 +300,8 @@ class GasSolver:
                   eps_old=self.eps_old, eps_new=self.eps_new, open_frac=self.open_fraction,
                   beta=self.beta_array, source=self.source, jet_momentum=self.jet_momentum,
                   mass_source=self.mass_source, nu_eff=self.nu_eff, flags=self.flags,
-                  face_bc=self.face_bc, dims=self.dims, h=self.h, dt=dt, inv_rho=inv_rho,
+                  face_bc=self.face_bc, coef=self._coef, const=self._const, dims=self.dims,
+                  h=self.h, dt=dt, inv_rho=inv_rho,
                   gx=gx, gy=gy, gz=gz, c_new=c_new, c_old=c_old, scheme=self.momentum_scheme)
         if m.semi_implicit:
             self._semi_implicit_predictor(kw)
@@ -352,35 +361,34 @@ class GasSolver:
     def _semi_implicit_predictor(self, kw: dict) -> None:
         """u* of the semi-implicit momentum system (cfd/momentum.py).
 
-        The momentum kernel's Jacobi sweep is the affine map J(w) = M w + J(0); u*
-        solves the Jacobi-preconditioned system (I - M) u* = J(0).  With u1 = J(u) (the
-        first sweep from the old velocity) and u* = u1 + δ, δ solves
-        (I - M) δ = J(u1) - u1 with M x = J(u1 + x) - J(u1), so that no sweep is spent
-        on J(0) and the Krylov solve starts from δ = 0.
-        Solved by restarted GMRES (:mod:`.krylov`, NumPy or CuPy) with the sweep as its
-        matrix-free product, to a residual of ``implicit_tolerance`` times |u1|
-        (2-norms) or ``implicit_sweeps`` products.  (Plain Jacobi contracts by only
-        C/(1 + C) per sweep at a Courant number C.)"""
+        The momentum kernel's Jacobi sweep is the affine map J(w) = C w + const; u*
+        solves the Jacobi-preconditioned system (I - C) u* = const.  The first sweep
+        (mode 3) gives u1 = J(u) and C, const in coefficient form (a 7-point stencil
+        per face, :func:`~.momentum.upwind_product`); with u* = u1 + δ, δ solves
+        (I - C) δ = const - (I - C) u1 from δ = 0.  Solved by restarted GMRES
+        (:mod:`.krylov`, NumPy or CuPy) with the stencil product, to a residual of
+        ``implicit_tolerance`` times |u1| (2-norms) or ``implicit_sweeps`` products.
+        (Plain Jacobi contracts by only C/(1 + C) per sweep at a Courant number C.)
+        ``momentum_sweeps`` counts the sweep and the products."""
         be, xp, n = self.backend, self.backend.xp, self.grid.n_face_threads
-        momentum_predictor(be, n, w=self.vel, vel_star=self.vel_star, mode=1, **kw)
+        mode = 3 if self.model.implicit_sweeps > 1 else 1
+        momentum_predictor(be, n, w=self.vel, vel_star=self.vel_star, mode=mode, **kw)
         self.momentum_sweeps = 1
-        if self.model.implicit_sweeps <= 1:
+        if mode == 1:
             return
-        if self._vel_iter is None:
-            self._vel_iter = xp.zeros_like(self.vel)
-        if self._vel_c0 is None:
-            self._vel_c0 = xp.zeros_like(self.vel)
-        out, ju1 = self._vel_iter, self._vel_c0
+        if self._product is None:
+            self._product = xp.zeros_like(self.vel)
+        out, coef, dims = self._product, self._coef, self.dims
         u1 = self.vel_star.copy()
-        momentum_predictor(be, n, w=u1, vel_star=ju1, mode=2, **kw)
+        upwind_product(be, n, coef=coef, x=u1, y=out, dims=dims)
         self.momentum_sweeps += 1
-        rhs = ju1 - u1
+        rhs = self._const - out
         scale = float(xp.linalg.norm(u1))
 
         def product(x):
-            momentum_predictor(be, n, w=u1 + x, vel_star=out, mode=2, **kw)
+            upwind_product(be, n, coef=coef, x=x, y=out, dims=dims)
             self.momentum_sweeps += 1
-            return x - (out - ju1)
+            return out
 
         atol = self.model.implicit_tolerance * scale
         left = max(1, self.model.implicit_sweeps - 1)
