@@ -225,7 +225,6 @@ def face_transport(vel, w, i, j, k, c, ie, je, ke, P, E, f, N, n_c, per_c, ic, n
     the mass fluxes m of the velocity ``vel`` (w = vel: the explicit operator), and dg
     = ∂(diff - adv)/∂w_f of the *upwind* operator (<= 0; the Jacobi diagonal of the
     semi-implicit step)."""
-    v0 = vel[f]
     u0 = w[f]
     adv = 0.0
     diff = 0.0

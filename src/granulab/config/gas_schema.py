@@ -71,7 +71,8 @@ class GasNumerics(Strict):
                            "Adams-Bashforth 2 or forward Euler (time step: cfl), or "
                            "semi_implicit: backward Euler for upwind advection, diffusion and "
                            "drag with the momentum_scheme's higher-order part deferred, solved "
-                           "by Jacobi sweeps (time step: implicit_cfl)")
+                           "by GMRES on the Jacobi-preconditioned system (time step: "
+                           "implicit_cfl)")
     cfl: float = Field(0.5, gt=0.0, le=1.0, description="target Courant number of the "
                                                          "automatic gas time step [-]")
     implicit_cfl: float = Field(2.0, gt=0.0, le=50.0,
@@ -82,8 +83,9 @@ class GasNumerics(Strict):
                                       description="semi_implicit: relative residual of the "
                                                   "momentum system (Jacobi-preconditioned) [-]")
     implicit_sweeps: int = Field(30, ge=1, le=1000,
-                                 description="semi_implicit: most Jacobi sweeps of the momentum "
-                                             "system per gas step [-]")
+                                 description="semi_implicit: most operator applications of the "
+                                             "momentum system per gas step (its first sweep "
+                                             "and the GMRES products) [-]")
     cfl_abort: float = Field(2.0, gt=0.0, le=100.0, description="a gas step above this Courant "
                                                                  "number aborts the run (exit 3) [-]")
     dt_max: float = Field(1e-2, gt=0.0, le=1e3, description="upper bound of the gas time step [s]")
