@@ -86,7 +86,7 @@ def run(case: Optional[str] = typer.Argument(None, help="case TOML file or shipp
     from .parallel import world_size
 
     if world_size() > 1:
-        return _run_mpi(case, out, device, until, resume, overwrite, from_run)
+        return _run_mpi(case, out, device, until, resume, overwrite, from_run, contacts)
     from .simulation import Simulation
 
     if device is not None and device not in ("auto", "cpu", "cuda", "cudasim"):
@@ -146,9 +146,12 @@ def run(case: Optional[str] = typer.Argument(None, help="case TOML file or shipp
                   f"({summary.particle_steps_per_s:.3g} particle-steps/s); results in {summary.out_dir}")
 
 
-def _run_mpi(case, out, device, until, resume, overwrite, from_run) -> None:
+def _run_mpi(case, out, device, until, resume, overwrite, from_run, contacts) -> None:
     """``granulab run`` on every rank of an MPI job: rank 0 checks the results directory
-    and alone prints and writes; a failure on one rank ends the whole job."""
+    (and, with ``--resume``, that it holds a checkpoint) and alone prints and writes; a
+    failure on one rank ends the whole job.  ``--resume DIR`` continues a decomposed or a
+    one-process run's last checkpoint on these ranks; ``--from DIR[:TIME]`` (with
+    ``--contacts``) starts from another run's particles, as on one process."""
     from mpi4py import MPI
 
     from .parallel.simulation import ParallelSimulation
@@ -156,18 +159,31 @@ def _run_mpi(case, out, device, until, resume, overwrite, from_run) -> None:
     comm = MPI.COMM_WORLD
     rank = comm.Get_rank()
     problem = target = c = None
-    if resume is not None or from_run is not None:
-        problem = "--resume and --from are not supported under MPI yet (run them on one process)"
-    elif device not in (None, "auto", "cpu"):
+    if device not in (None, "auto", "cpu"):
         problem = f"--device {device!r} is not supported under MPI yet; use cpu"
+    elif resume is not None and from_run is not None:
+        problem = "--resume and --from exclude each other (--resume continues DIR's own run)"
+    elif contacts and from_run is None:
+        problem = "--contacts needs --from RESULTS_DIR[:TIME]"
+    elif resume is not None:
+        problem = _resume_problem(resume) if rank == 0 else None
+        if problem is None:
+            try:
+                from .config import load_case
+
+                c = load_case(resume / "case.toml")
+            except CaseError as err:
+                problem = str(err)
     else:
         try:
             from .config import load_case
 
             c = load_case(_resolve_case(case))
+            if from_run is not None:
+                problem = _apply_from(c, from_run, contacts)
         except CaseError as err:
             problem = str(err)
-    if problem is None and rank == 0:
+    if problem is None and rank == 0 and resume is None:
         target = out or Path("results") / c.case.name
         if target.exists() and any(target.iterdir()):
             if not overwrite:
@@ -175,13 +191,15 @@ def _run_mpi(case, out, device, until, resume, overwrite, from_run) -> None:
                            "or another --out DIR")
             else:
                 shutil.rmtree(target)
-    problem, target = comm.bcast((problem, target), root=0)
+    # the first rank's problem stops all of them (rank 0 alone checked the directories)
+    problem = next((p for p in comm.allgather(problem) if p is not None), None)
+    target = comm.bcast(target, root=0)
     if problem is not None:
         if rank == 0:
             _fail(problem, EXIT_BAD_INPUT)
         raise typer.Exit(EXIT_BAD_INPUT)
     try:
-        sim = ParallelSimulation(c, out_dir=target, device="cpu", comm=comm)
+        sim = ParallelSimulation(c, out_dir=target, device="cpu", comm=comm, resume=resume)
     except CaseError as err:
         if rank == 0:
             _fail(str(err), EXIT_BAD_INPUT)
@@ -207,6 +225,14 @@ def _run_mpi(case, out, device, until, resume, overwrite, from_run) -> None:
 def _start_from(case, spec: str, contacts: bool) -> None:
     """``--from DIR[:TIME]``: the case starts from that run's particles (its own
     ``[[particles]]`` groups are dropped); a bad DIR or TIME exits with code 2."""
+    problem = _apply_from(case, spec, contacts)
+    if problem is not None:
+        _fail(problem, EXIT_BAD_INPUT)
+
+
+def _apply_from(case, spec: str, contacts: bool) -> str | None:
+    """Put ``--from DIR[:TIME]`` into ``case`` (``case.from_run``; its ``[[particles]]``
+    dropped); returns what is wrong with DIR or TIME instead (None when all is well)."""
     from .config.schema import FromRunSpec
 
     d, t = spec, None
@@ -215,17 +241,33 @@ def _start_from(case, spec: str, contacts: bool) -> None:
         try:
             t = float(tail)
         except ValueError:
-            _fail(f"--from {spec!r}: TIME {tail!r} is not a number of seconds "
-                  "(use --from RESULTS_DIR or RESULTS_DIR:TIME)", EXIT_BAD_INPUT)
+            return (f"--from {spec!r}: TIME {tail!r} is not a number of seconds "
+                    "(use --from RESULTS_DIR or RESULTS_DIR:TIME)")
         if not t >= 0:
-            _fail(f"--from {spec!r}: TIME must be >= 0 s", EXIT_BAD_INPUT)
+            return f"--from {spec!r}: TIME must be >= 0 s"
     if not Path(d).is_dir():
-        _fail(f"--from {spec!r}: {d} is not a results directory", EXIT_BAD_INPUT)
+        return f"--from {spec!r}: {d} is not a results directory"
     if case.particles:
         logging.getLogger("granulab").info("--from %s: the case's %d [[particles]] groups are "
                                            "replaced by the run's particles", d, len(case.particles))
     case.particles = []
     case.from_run = FromRunSpec(dir=str(Path(d).resolve()), time=t, contacts=contacts)
+    return None
+
+
+def _resume_problem(resume: Path) -> str | None:
+    """What keeps ``--resume DIR`` from continuing under MPI (None: DIR has a case.toml
+    and a readable checkpoint)."""
+    from .io.checkpoint import CheckpointNotFoundError
+    from .io import load_latest_checkpoint
+
+    if not (resume / "case.toml").exists():
+        return f"--resume {resume}: no case.toml there (not a results directory)"
+    try:
+        load_latest_checkpoint(resume)
+    except CheckpointNotFoundError as err:
+        return f"--resume {resume}: {err}"
+    return None
 
 
 @app.command()

@@ -139,10 +139,19 @@ class DecomposedDEMSolver(DEMSolver):
         self.migrated = 0
 
     # ------------------------------------------------------------------ setup
-    def localize(self, full: ParticleState) -> ParticleState:
+    def localize(self, full: ParticleState, into: ParticleState | None = None) -> ParticleState:
         """This rank's local state from the replicated ``full`` one: an even block of
-        the particles as owned (the first rebuild moves them to their slabs) and the
-        contact history of the pairs whose lower-id particle is in the block."""
+        the particles (in ``full``'s row order) as owned, no ghosts, the contact list
+        marked for rebuild (the next step's rebuild places the slab cuts at the count
+        quantiles and moves the particles to their slabs) and, as pair records, the
+        contact history of the pairs whose lower-id particle is in the block.
+
+        ``into``: an existing local state to reload in place (its contact-rebuild count
+        kept), as at every checkpoint of a decomposed run and at a resume: the local
+        layout is then a function of ``full`` alone, so a run resumed from a checkpoint
+        takes the same steps, bit for bit, as the run that wrote it went on to take
+        (:class:`~granulab.parallel.simulation.ParallelSimulation`).  Collective only in
+        that every rank must call it (no communication here)."""
         host = full.to_host()
         names = full.particle_array_names()
         n = full.n
@@ -152,11 +161,19 @@ class DecomposedDEMSolver(DEMSolver):
         rows = take({k: host[k] for k in names}, block)
         self._pending = pair_records(host["nl_start"], host["nl_j"], host["nl_hist"],
                                      host["nl_touch"], host["pid"], block, host["x"][:, self.axis])
-        local = ParticleState(self.be, 0, full.n_walls, full.H, full.contacts.skin,
-                              resort_every=0, mesh=full.slot_tri.shape[1] > 0,
-                              reach=full.contacts.reach)
-        local._extra = dict(full._extra)
+        if into is None:
+            local = ParticleState(self.be, 0, full.n_walls, full.H, full.contacts.skin,
+                                  resort_every=0, mesh=full.slot_tri.shape[1] > 0,
+                                  reach=full.contacts.reach)
+            local._extra = dict(full._extra)
+            rebuilds = 0
+        else:
+            local = into
+            rebuilds = into.contacts.rebuilds
+        self.cuts = None
+        self._send, self._recv = {}, {}
         self._load(local, rows, empty_records(full.H), full.time, full.step_count)
+        local.contacts.rebuilds = rebuilds
         self.n_own = hi - lo
         order = np.argsort(host["pid"], kind="stable")
         self._ref = (n, host["pid"][order], host["mass"][order], host["liquid"][order])
@@ -304,9 +321,10 @@ class DecomposedDEMSolver(DEMSolver):
             raise AssertionError("decomposition broke conservation: " + "; ".join(bad))
 
     # ------------------------------------------------------------------ gather
-    def gather(self, state: ParticleState, root: int = 0):
+    def gather(self, state: ParticleState, root: int = 0, everywhere: bool = False):
         """Collective: (rows of all owned particles sorted by id, pair records of every
-        pair with history) on ``root``; (None, None) elsewhere."""
+        pair with history) on ``root`` (on every rank with ``everywhere``: an
+        allgather); (None, None) elsewhere."""
         be = self.be
         names = state.particle_array_names()
         own = {k: be.to_host(getattr(state, k))[:self.n_own] for k in names}
@@ -316,7 +334,8 @@ class DecomposedDEMSolver(DEMSolver):
         rec = pair_records(be.to_host(nl.start), be.to_host(nl.j), be.to_host(nl.hist),
                            be.to_host(nl.touch), pid, responsible,
                            be.to_host(state.x)[:, self.axis])
-        parts = self.comm.gather((own, rec), root=root)
+        parts = (self.comm.allgather((own, rec)) if everywhere
+                 else self.comm.gather((own, rec), root=root))
         if parts is None:
             return None, None
         rows = concat([p[0] for p in parts])

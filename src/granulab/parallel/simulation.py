@@ -43,7 +43,7 @@ class ParallelSimulation(Simulation):
     (:class:`~granulab.config.schema.ParallelSettings`: the slab cut axis, the count
     imbalance that moves the cuts, exact conservation asserts at every rebuild)."""
 
-    def __init__(self, case, out_dir=None, device=None, comm=None):
+    def __init__(self, case, out_dir=None, device=None, comm=None, resume=None):
         from ..config.schema import ParallelSettings
 
         if comm is None:
@@ -52,7 +52,7 @@ class ParallelSimulation(Simulation):
         self.comm = comm
         self.rank = comm.Get_rank()
         self._stop_flag = False
-        super().__init__(case, out_dir=out_dir, device=device)
+        super().__init__(case, out_dir=out_dir, device=device, resume=resume)
         par = self.case.parallel or ParallelSettings()
         keys = {"spray": "spray", "particle_flow": "pour/outlets",
                 "wet": "wet contacts (dem.cohesion = \"liquid_bridge\" / restitution_wet: bridges "
@@ -118,10 +118,11 @@ class ParallelSimulation(Simulation):
         self._stop_flag = bool(value)
 
     # ------------------------------------------------------------------ gather, output
-    def sync_mirror(self) -> None:
-        """Collective: rank 0's mirror gets every owned particle's arrays (in id order)
-        and the contact history of every pair (a half list marked for rebuild)."""
-        rows, rec = self.solver.gather(self.local)
+    def sync_mirror(self, everywhere: bool = False) -> None:
+        """Collective: rank 0's mirror (every rank's with ``everywhere``) gets every owned
+        particle's arrays (in id order) and the contact history of every pair (a half
+        list marked for rebuild)."""
+        rows, rec = self.solver.gather(self.local, everywhere=everywhere)
         if rows is None:
             return
         m, xp = self.mirror, self.backend.xp
@@ -136,6 +137,13 @@ class ParallelSimulation(Simulation):
         m.contacts.load(start, j, hist, touch, self.backend.to_host(m.x).copy(), valid=False)
         m.contacts.rebuilds = self.local.contacts.rebuilds
         m.time = self.local.time
+        m.step_count = self.local.step_count
+
+    def _relocalize(self) -> None:
+        """Every rank: the local state again from the (replicated) mirror: even blocks,
+        cuts at the count quantiles and the contact list rebuilt on the next step
+        (:meth:`DecomposedDEMSolver.localize`)."""
+        self.solver.localize(self.mirror, into=self.local)
 
     @contextlib.contextmanager
     def _on_mirror(self):
@@ -146,10 +154,6 @@ class ParallelSimulation(Simulation):
         finally:
             self.dem.state = self.local
 
-    def _open_outputs(self) -> None:
-        if self.rank == 0:
-            super()._open_outputs()
-
     def _write_output(self) -> None:
         self.sync_mirror()
         if self.rank == 0:
@@ -157,11 +161,38 @@ class ParallelSimulation(Simulation):
                 super()._write_output()
 
     def checkpoint(self) -> Path | None:
-        self.sync_mirror()
-        if self.rank != 0:
-            return None
-        with self._on_mirror():
-            return super().checkpoint()
+        """Collective: rank 0 writes the gathered state as an ordinary checkpoint (its
+        contact list a half list marked for rebuild), then every rank re-localizes from
+        it.  So every checkpoint is a rebuild point of the run that writes it, and a
+        run resumed from it (:meth:`_restore`) starts from the very same local states:
+        the continuation is bit-identical to the uninterrupted run (same ranks, same
+        machine), whichever checkpoint it resumes from."""
+        self.sync_mirror(everywhere=True)
+        path = None
+        if self.rank == 0:
+            with self._on_mirror():
+                path = super().checkpoint()
+        self._relocalize()
+        return path
+
+    def _open_outputs(self) -> None:
+        if self.rank == 0:
+            super()._open_outputs()   # resuming: loads the checkpoint, calls _restore
+        elif self.resuming:
+            self._restore(None)
+
+    def _restore(self, ck) -> None:
+        """Collective (resume): rank 0's checkpoint to every rank (a broadcast: the ranks
+        need not share a file system), restored into the mirror and the subsystems as on
+        one process, then every rank localizes from the restored mirror as the run that
+        wrote the checkpoint did right after writing it.  A checkpoint of a one-process
+        run (rows re-sorted, a valid full contact list) or of a run on another number of
+        ranks resumes the same way."""
+        ck = self.comm.bcast(ck, root=0)
+        super()._restore(ck)
+        self._mirror_pid = self.backend.to_host(self.mirror.pid).copy()
+        self._mirror_rows = np.argsort(self._mirror_pid, kind="stable")
+        self._relocalize()
 
     def write_report(self) -> Path | None:
         return super().write_report() if self.rank == 0 else None
