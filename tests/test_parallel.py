@@ -7,11 +7,10 @@ system's) and compared with the same case on one process.
 """
 from __future__ import annotations
 
+import json
 import math
-import os
 import shutil
 import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -20,8 +19,7 @@ import pytest
 from granulab.parallel import world_size
 from granulab.parallel.decomposition import ghost_mask, imbalance, owner_rank, quantile_cuts
 from granulab.parallel.domain import pair_records, records_to_csr
-
-SRC = Path(__file__).resolve().parents[1] / "src"
+from mpi_setup import GRANULAB, _env, _launcher, _mpi, _serial, _write_case
 
 
 # ---------------------------------------------------------------------- pure pieces
@@ -155,15 +153,16 @@ def test_one_rank_layer_carries_history_and_checks_conservation():
         layer.rebuild_neighbors(local)
 
 
-def test_spray_case_is_refused_with_file_and_key(tmp_path):
-    """A case with a spray (here the default case) is not run decomposed yet: a
-    CaseError (exit code 2 from the CLI) naming the file, the [spray] key and what is
-    allowed, before anything is written."""
+def test_thermal_case_is_refused_with_file_and_key(tmp_path):
+    """A case with a subsystem the decomposition does not handle yet (here the default
+    case's [thermal]; its zone spray would run) is refused: a CaseError (exit code 2 from
+    the CLI) naming the file, the key and what is allowed, before anything is written."""
     from granulab.errors import CaseError
     from granulab.parallel.simulation import ParallelSimulation
 
     case = Path(__file__).resolve().parents[1] / "src" / "granulab" / "cases" / "default.toml"
-    with pytest.raises(CaseError, match=r"default\.toml: \[spray\] .*not supported under MPI yet"):
+    with pytest.raises(CaseError, match=r"default\.toml: \[thermal\] .*not supported under MPI "
+                                        r"yet .*allowed under mpirun: .*the continuous sprays"):
         ParallelSimulation(case, out_dir=tmp_path / "out", comm=SelfComm())
     assert not (tmp_path / "out").exists()
 
@@ -181,153 +180,6 @@ def test_world_size_reads_the_launcher_environment(monkeypatch):
 
 
 # ---------------------------------------------------------------------- MPI runs
-def _launcher() -> list[str]:
-    """The MPI launcher next to this Python (the mpich wheel's mpiexec), else the
-    system's; Open MPI's needs --oversubscribe (2 ranks on a 1-core runner) and, in
-    containers, --allow-run-as-root."""
-    here = Path(sys.executable).parent
-    for exe in (here / "mpiexec", here / "mpirun"):
-        if exe.exists():
-            path = str(exe)
-            break
-    else:
-        path = shutil.which("mpiexec") or shutil.which("mpirun")
-    assert path, "no MPI launcher: install the test extra (pip install -e .[test])"
-    version = subprocess.run([path, "--version"], capture_output=True, text=True).stdout
-    if "Open MPI" in version or "OpenRTE" in version:
-        return [path, "--oversubscribe", "--allow-run-as-root"]
-    return [path]
-
-
-def _env(**extra) -> dict:
-    env = dict(os.environ)
-    env["PYTHONPATH"] = str(SRC) + os.pathsep + env.get("PYTHONPATH", "")
-    env["NUMBA_NUM_THREADS"] = "1"           # one thread per rank (and the serial run alike)
-    env["OMPI_MCA_mpi_yield_when_idle"] = "1"  # Open MPI: waiting ranks yield the core
-    env.update(extra)
-    return env
-
-
-GRANULAB = [sys.executable, "-c", "from granulab.cli import main; main()"]
-
-CASE = """
-[case]
-name = "mpi_bubbling"
-description = "test: a small pseudo-2D bubbling bed (jet + background air) for the MPI decomposition"
-
-[run]
-end_time = 0.005
-dt = 1.25e-5
-device = "cpu"
-seed = 7
-max_impact_velocity = 1.0
-output_interval = 0.0025
-checkpoint_interval = 0.005
-
-[domain]
-lo = [0.0, 0.0, 0.0]
-hi = [0.02, 0.004, 0.05]
-
-[[materials]]
-name = "glass"
-density = 2500.0
-youngs_modulus = 1.0e6
-poisson_ratio = 0.3
-
-[[materials]]
-name = "perspex"
-density = 1200.0
-youngs_modulus = 1.0e6
-poisson_ratio = 0.3
-
-[[interactions]]
-materials = ["glass", "glass"]
-restitution = 0.9
-friction = 0.1
-
-[[interactions]]
-materials = ["glass", "perspex"]
-restitution = 0.9
-friction = 0.1
-
-[[walls]]
-name = "column"
-type = "box"
-lo = [0.0, 0.0, 0.0]
-hi = [0.02, 0.004, 0.05]
-material = "perspex"
-
-[[particles]]
-name = "bed"
-material = "glass"
-file = "bed.csv"
-
-[gas]
-cells = [8, 1, 20]
-density = 1.204
-viscosity = 1.81e-5
-
-[[gas.boundaries]]
-type = "inlet"
-name = "jet"
-face = "z-"
-velocity = 4.0
-region = { type = "box", lo = [0.0075, 0.0, 0.0], hi = [0.0125, 0.004, 0.0] }
-
-[[gas.boundaries]]
-type = "inlet"
-name = "left"
-face = "z-"
-velocity = 0.6
-region = { type = "box", lo = [0.0, 0.0, 0.0], hi = [0.0075, 0.004, 0.0] }
-
-[[gas.boundaries]]
-type = "inlet"
-name = "right"
-face = "z-"
-velocity = 0.6
-region = { type = "box", lo = [0.0125, 0.0, 0.0], hi = [0.02, 0.004, 0.0] }
-
-[[gas.boundaries]]
-type = "outlet"
-name = "top"
-face = "z+"
-
-[coupling]
-drag = "gidaspow"
-void_fraction = "divided"
-substeps = 40
-
-[output]
-vtk = false
-report = false
-
-[parallel]
-axis = "z"
-rebalance = 0.01   # 1 % imbalance: the cuts move during the run (rebalancing tested)
-check = true       # exact count / mass / liquid asserts at every rebuild
-"""
-
-
-def _write_case(d: Path) -> Path:
-    """714 beads of 1 mm on a jittered 17 x 3 x 14 lattice (pitch 1.1 mm) with random
-    velocities (0.15 m/s per component: they cross the cuts, so particles migrate) and
-    random liquid loads (1-2 ng: a non-trivial liquid total to conserve)."""
-    rng = np.random.default_rng(3)
-    i, j, k = np.meshgrid(np.arange(17), np.arange(3), np.arange(14), indexing="ij")
-    n = i.size
-    pos = np.stack([i.ravel(), j.ravel(), k.ravel()], axis=1) * 1.1e-3 + 0.6e-3
-    pos += rng.uniform(-5e-5, 5e-5, (n, 3))
-    vel = rng.normal(0.0, 0.15, (n, 3))
-    liquid = 1e-9 * (1.0 + rng.random(n))
-    lines = ["x,y,z,diameter,vx,vy,vz,liquid"]
-    for p, v, q in zip(pos, vel, liquid):
-        lines.append(",".join(repr(float(a)) for a in (*p, 1e-3, *v, q)))
-    (d / "bed.csv").write_text("\n".join(lines) + "\n")
-    (d / "case.toml").write_text(CASE)
-    return d / "case.toml"
-
-
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory):
     """The bubbling bed on one process and, decomposed along z, on 2 MPI ranks with the
@@ -460,9 +312,131 @@ def test_decomposed_checkpoint_resumes_on_one_process(runs, tmp_path):
     assert max(float(np.max(np.abs(s[k] - p[k]))) for k in s) < 1e-13
 
 
-def test_mpi_run_rejects_resume_with_exit_code_2(tmp_path):
-    """--resume is not supported under MPI yet: a clear message, exit code 2."""
-    r = subprocess.run([*_launcher(), "-n", "2", *GRANULAB, "run", "--resume", str(tmp_path)],
-                       cwd=tmp_path, env=_env(), capture_output=True, text=True, timeout=120)
-    assert r.returncode == 2, r.stdout + r.stderr
-    assert "not supported under MPI" in r.stdout + r.stderr
+def _drop_checkpoints_after(d: Path, step: int) -> None:
+    """Leave ``d`` as if its run had stopped at ``step``: later checkpoints removed."""
+    for f in (d / "checkpoints").glob("ckpt_*.npz"):
+        if int(f.stem.split("_")[1]) > step:
+            f.unlink()
+    latest = d / "checkpoints" / "latest"
+    if latest.exists():
+        latest.unlink()
+
+
+@pytest.fixture(scope="module")
+def stopped(runs):
+    """The bubbling bed on 2 ranks stopped at t1 = 0.0025 s (``--until``: its end, and a
+    checkpoint time of the uninterrupted run) and resumed on 2 ranks to 0.005 s."""
+    d = runs / "stopped"
+    _mpi(runs, "run", str(runs / "case.toml"), "--out", str(d), "--until", "0.0025")
+    t1 = load_ck(d)
+    _mpi(runs, "run", "--resume", str(d))
+    return d, t1
+
+
+def load_ck(d: Path):
+    from granulab.io import load_latest_checkpoint
+
+    return load_latest_checkpoint(d)
+
+
+def test_mpi_resume_is_bit_identical_to_the_uninterrupted_decomposed_run(stopped, runs):
+    """``mpiexec -n 2 granulab run --until t1`` then ``mpiexec -n 2 granulab run --resume``
+    to t2 = 0.005 s ends in the state of the uninterrupted 2-rank run, bit for bit: every
+    per-particle array (positions, velocities, spins, forces, wall springs, tallies,
+    gas-coupling arrays, by id), the contact list and its springs, the gas, and every
+    stats row.  Why it can be exact: under MPI every checkpoint re-localizes the ranks
+    from the gathered state (even blocks, cuts at the count quantiles, the contact list
+    rebuilt from the id-keyed pair records), in the run that writes it as in the run
+    that resumes from it.  Count, mass and liquid are exact across the restart."""
+    d, t1 = stopped
+    assert t1.time == pytest.approx(0.0025, abs=1e-12) and t1.step == 200
+    a, b = load_ck(runs / "par"), load_ck(d)
+    assert a.step == b.step == 400
+    oa, ob = np.argsort(a.arrays["pid"]), np.argsort(b.arrays["pid"])
+    compared = 0
+    for k, va in a.arrays.items():
+        va, vb = np.asarray(va), np.asarray(b.arrays[k])
+        if k == "coupling_eps_p":  # rank 0's local scratch (length: its owned + ghosts)
+            continue
+        if va.ndim and va.shape[0] == 714 and not k.startswith(("nl_", "gas_")):
+            va, vb = va[oa], vb[ob]
+        assert va.dtype == vb.dtype and np.array_equal(va, vb), k
+        compared += 1
+    assert compared > 20 and len(a.arrays["nl_j"]) > 50
+    assert (runs / "par" / "stats.csv").read_text() == (d / "stats.csv").read_text()
+    _, fin = _final(d)
+    assert fin["pid"].tolist() == list(range(714))
+    csv = np.loadtxt(runs / "bed.csv", delimiter=",", skiprows=1)
+    assert np.array_equal(fin["liquid"], csv[:, 7])
+    m0 = 2500.0 * 4.0 / 3.0 * math.pi * 0.5e-3 ** 3
+    assert math.fsum(fin["mass"]) == math.fsum([m0] * 714)
+
+
+def test_one_process_checkpoint_resumes_under_mpi(runs, tmp_path):
+    """The single-process run's checkpoint at 0.0025 s (rows re-sorted, a valid contact
+    list) continues on 2 ranks to 0.005 s: within 1e-12 m and 1e-9 m/s of the
+    single-process run's own end (the tolerance of the decomposed-vs-one-process
+    comparison above: the force sums run in another order, round-off), with the same
+    touching pairs and springs (1e-13 m), every particle once and its mass and liquid
+    exact."""
+    d = tmp_path / "serial"
+    shutil.copytree(runs / "serial", d)
+    _drop_checkpoints_after(d, 200)
+    _mpi(tmp_path, "run", "--resume", str(d))
+    ck, fp = _final(d)
+    _, fs = _final(runs / "serial")
+    assert ck.time == pytest.approx(0.005, abs=1e-12)
+    assert np.array_equal(fs["pid"], fp["pid"]) and np.array_equal(fs["liquid"], fp["liquid"])
+    assert np.array_equal(fs["mass"], fp["mass"])
+    assert np.max(np.abs(fs["x"] - fp["x"])) < 1e-12
+    assert np.max(np.abs(fs["v"] - fp["v"])) < 1e-9
+    s, p = _touching_pairs(runs / "serial"), _touching_pairs(d)
+    assert len(s) > 20 and set(s) == set(p)
+    assert max(float(np.max(np.abs(s[k] - p[k]))) for k in s) < 1e-13
+    info = json.loads((d / "parallel.json").read_text())
+    assert info["ranks"] == 2 and sum(r["owned"] for r in info["per_rank"]) == 714
+
+
+def test_from_with_contacts_under_mpi(runs, tmp_path):
+    """``--from DIR:TIME --contacts`` on 2 ranks starts from the single-process run's
+    particles and contact history at 0.0025 s as the same ``--from`` run on one process
+    does: their first checkpoints (after the initial force pass, which advances the
+    springs by one increment) hold the source's touching pairs with the same springs
+    (1e-13 m; they reach 1e-6 m), and 100 steps on the two are within 1e-12 m, every
+    particle once with its mass and liquid."""
+    src = f"{runs / 'serial'}:0.0025"
+    for name, launch in (("one", _serial), ("two", lambda d, *a: _mpi(d, *a))):
+        launch(tmp_path, "run", str(runs / "case.toml"), "--out", str(tmp_path / name), "--from",
+               src, "--contacts", "--until", "0.00125")
+    from granulab.io.checkpoint import list_checkpoints, load_checkpoint
+
+    def touching(a):
+        n = len(a["pid"])
+        rec = pair_records(a["nl_start"], a["nl_j"], a["nl_hist"], a["nl_touch"], a["pid"],
+                           np.ones(n, bool), np.zeros(n))
+        on = (rec["touch"] == 1) | (rec["touch"] == 2)
+        return {(int(p), int(q)): h for p, q, h in zip(rec["pa"][on], rec["pb"][on], rec["hist"][on])}
+
+    source = next(load_checkpoint(p) for k, p in list_checkpoints(runs / "serial") if k == 200)
+    s0 = touching(source.arrays)
+    one, two = (touching(load_checkpoint(list_checkpoints(tmp_path / n)[0][1]).arrays)
+                for n in ("one", "two"))
+    assert len(s0) > 20 and set(s0) == set(one) == set(two)
+    assert max(float(np.max(np.abs(one[k] - two[k]))) for k in s0) < 1e-13
+    assert max(float(np.max(np.abs(one[k]))) for k in s0) > 1e-8
+    _, f1 = _final(tmp_path / "one")
+    ck, f2 = _final(tmp_path / "two")
+    assert ck.time == pytest.approx(0.00125, abs=1e-12)
+    assert np.array_equal(f1["pid"], f2["pid"]) and np.array_equal(f1["liquid"], f2["liquid"])
+    assert np.array_equal(f1["mass"], f2["mass"])
+    assert np.max(np.abs(f1["x"] - f2["x"])) < 1e-12
+    assert np.max(np.abs(f1["v"] - f2["v"])) < 1e-9
+
+
+def test_mpi_run_option_errors_exit_with_code_2(tmp_path):
+    """Under MPI as on one process: --resume of a directory without a case or a
+    checkpoint, and --contacts without --from, are refused with a message, exit code 2."""
+    r = _mpi(tmp_path, "run", "--resume", str(tmp_path), code=2)
+    assert "no case.toml there" in r.stdout + r.stderr
+    r = _mpi(tmp_path, "run", "--contacts", code=2)
+    assert "--contacts needs --from" in r.stdout + r.stderr

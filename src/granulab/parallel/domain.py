@@ -23,7 +23,8 @@ by all ranks together (:meth:`needs_rebuild`), :meth:`rebuild_neighbors`
 
 Particle count, mass and liquid are conserved exactly by construction (rows are moved,
 never recomputed); the count is checked at every rebuild, and with ``check=True`` every
-particle's mass and liquid against the start, by id, to the bit.
+particle's mass against the start and its liquid against the rows it migrated with (a
+spray adds liquid between rebuilds), by id, to the bit.
 """
 from __future__ import annotations
 
@@ -289,34 +290,42 @@ class DecomposedDEMSolver(DEMSolver):
         self._load(state, rows, rec_new, state.time, state.step_count)
         nl.rebuilds = rebuilds
         self.n_own = n_own_new
-        self._check_conservation(new_own)
+        self._check_conservation(new_own, own)
         super().rebuild_neighbors(state)
         self.timers["migration"] += _time.perf_counter() - t0
 
-    def _check_conservation(self, own: Rows) -> None:
+    def _check_conservation(self, own: Rows, before: Rows) -> None:
         """Every rebuild: the owned counts add up to the particles at the start.  With
-        ``check``: every particle is owned exactly once, with its own mass and liquid to
-        the bit (an allgather of the owned ids, masses, liquids compared with the start,
-        by id), so the totals are those of the start exactly (reported as math.fsum)."""
-        n0, pid0, mass0, liquid0 = self._ref
+        ``check``: every particle is owned exactly once, with its own mass of the start
+        and its own liquid of just before this rebuild (``before``: the owned rows it
+        migrated; a spray changes the liquid between rebuilds, the migration must not),
+        by id, to the bit (allgathers of the owned ids, masses, liquids), so the totals
+        are conserved exactly (reported as math.fsum)."""
+        n0, pid0, mass0, _liquid0 = self._ref
         n = sum(self.comm.allgather(int(own["pid"].shape[0])))
         if n != n0:
             raise AssertionError(f"decomposition lost particles: {n} owned in all, {n0} at the start")
         if not self.check:
             return
-        pids = np.concatenate(self.comm.allgather(own["pid"]))
-        order = np.argsort(pids, kind="stable")
-        mass = np.concatenate(self.comm.allgather(own["mass"]))[order]
-        liquid = np.concatenate(self.comm.allgather(own["liquid"]))[order]
+
+        def by_id(rows):
+            pids = np.concatenate(self.comm.allgather(rows["pid"]))
+            order = np.argsort(pids, kind="stable")
+            return (pids[order], np.concatenate(self.comm.allgather(rows["mass"]))[order],
+                    np.concatenate(self.comm.allgather(rows["liquid"]))[order])
+
+        pids, mass, liquid = by_id(own)
+        _, _, liquid1 = by_id(before)
         bad = []
-        if not np.array_equal(pids[order], pid0):
+        if not np.array_equal(pids, pid0):
             bad.append("the owned particle ids are not those of the start, each once")
         elif not np.array_equal(mass, mass0):
             bad.append(f"total mass {math.fsum(mass)!r} kg, {math.fsum(mass0)!r} kg at the start "
                        f"({int(np.count_nonzero(mass != mass0))} particle(s) changed)")
-        elif not np.array_equal(liquid, liquid0):
-            bad.append(f"total liquid {math.fsum(liquid)!r} kg, {math.fsum(liquid0)!r} kg at the "
-                       f"start ({int(np.count_nonzero(liquid != liquid0))} particle(s) changed)")
+        elif not np.array_equal(liquid, liquid1):
+            bad.append(f"total liquid {math.fsum(liquid)!r} kg, {math.fsum(liquid1)!r} kg before "
+                       f"the migration ({int(np.count_nonzero(liquid != liquid1))} particle(s) "
+                       "changed)")
         if bad:
             raise AssertionError("decomposition broke conservation: " + "; ".join(bad))
 

@@ -29,6 +29,7 @@ from ..simulation import RunSummary, Simulation
 from .decomposition import AXES
 from .domain import DecomposedDEMSolver, records_to_csr
 from .gas import OwnedVoidFraction
+from .spray import SprayRanks
 
 log = logging.getLogger(__name__)
 
@@ -54,7 +55,7 @@ class ParallelSimulation(Simulation):
         self._stop_flag = False
         super().__init__(case, out_dir=out_dir, device=device, resume=resume)
         par = self.case.parallel or ParallelSettings()
-        keys = {"spray": "spray", "particle_flow": "pour/outlets",
+        keys = {"particle_flow": "pour/outlets",
                 "wet": "wet contacts (dem.cohesion = \"liquid_bridge\" / restitution_wet: bridges "
                        "across the cut are not exchanged)",
                 "thermal": "thermal"}
@@ -62,8 +63,16 @@ class ParallelSimulation(Simulation):
         if bad:
             raise ParallelUnsupported(
                 f"case {self.case.case.name!r}: {' and '.join(bad)} not supported under MPI yet "
-                f"(allowed under mpirun: DEM, gas and coupling, probes; run this case on one "
-                "process)", key=bad[0], file=self.case.source)
+                f"(allowed under mpirun: DEM, gas and coupling, the continuous sprays, probes; "
+                "run this case on one process)", key=bad[0], file=self.case.source)
+        spray = self.subsystem("spray")
+        if spray is not None and spray.spray.droplets:
+            raise ParallelUnsupported(
+                f"case {self.case.case.name!r}: spray.model = \"droplets\" is not supported under "
+                "MPI yet (the droplets would have to find their particles on other ranks); "
+                "allowed under mpirun: spray.model = \"none\", \"zone\", \"nozzle_zone\", "
+                "\"raycast\"; run this case on one process", key="spray.model",
+                file=self.case.source)
         self.mirror = self.state
         self._mirror_pid = self.backend.to_host(self.mirror.pid).copy()
         # mirror row of the k-th smallest id (the built particles' ids are their rows)
@@ -81,6 +90,8 @@ class ParallelSimulation(Simulation):
             c = self.coupler
             c.dem, c.state = solver, self.local
             c.vf = OwnedVoidFraction(c.vf, comm, lambda: solver.n_own)
+        self._spray = (SprayRanks(spray, comm, self.backend, self.local, lambda: solver.n_own)
+                       if spray is not None else None)
         probes = self.subsystem("probes")
         if probes is not None and probes.every:
             probes.after_dem_step = self._sample_probes
@@ -142,19 +153,34 @@ class ParallelSimulation(Simulation):
     def _relocalize(self) -> None:
         """Every rank: the local state again from the (replicated) mirror: even blocks,
         cuts at the count quantiles and the contact list rebuilt on the next step
-        (:meth:`DecomposedDEMSolver.localize`)."""
-        self.solver.localize(self.mirror, into=self.local)
+        (:meth:`DecomposedDEMSolver.localize`).  The slab layout before it is kept for
+        ``parallel.json`` (the last checkpoint of a run re-localizes too)."""
+        s = self.solver
+        if s.cuts is not None:
+            self._layout = (s.n_own, self.local.n - s.n_own, s.cuts.copy())
+        s.localize(self.mirror, into=self.local)
 
     @contextlib.contextmanager
     def _on_mirror(self):
         """The subsystems see the gathered state while rank 0 writes."""
         self.dem.state = self.mirror
+        if self._spray is not None:
+            self._spray.on_mirror(True)
         try:
             yield
         finally:
             self.dem.state = self.local
+            if self._spray is not None:
+                self._spray.on_mirror(False)
+
+    def _drain_spray(self) -> None:
+        """Collective: the spray-zone passes of all ranks to rank 0's results.h5 before a
+        gather (the mirror's pass slots are then empty: none is written twice)."""
+        if self._spray is not None:
+            self._spray.drain()
 
     def _write_output(self) -> None:
+        self._drain_spray()
         self.sync_mirror()
         if self.rank == 0:
             with self._on_mirror():
@@ -167,6 +193,7 @@ class ParallelSimulation(Simulation):
         run resumed from it (:meth:`_restore`) starts from the very same local states:
         the continuation is bit-identical to the uninterrupted run (same ranks, same
         machine), whichever checkpoint it resumes from."""
+        self._drain_spray()
         self.sync_mirror(everywhere=True)
         path = None
         if self.rank == 0:
@@ -199,17 +226,20 @@ class ParallelSimulation(Simulation):
 
     # ------------------------------------------------------------------ run
     def decomposition_info(self) -> dict | None:
-        """Collective: per-rank owned and ghost counts, rebuilds, migrations and times on
-        rank 0 (None elsewhere)."""
+        """Collective: per-rank owned and ghost counts and the cuts (of the slab layout
+        in use, else of the last one before a checkpoint re-localized the ranks),
+        rebuilds, migrations and times on rank 0 (None elsewhere)."""
         s = self.solver
-        mine = {"rank": self.rank, "owned": s.n_own, "ghosts": self.local.n - s.n_own,
+        owned, ghosts, cuts = ((s.n_own, self.local.n - s.n_own, s.cuts) if s.cuts is not None
+                               else getattr(self, "_layout", (s.n_own, 0, None)))
+        mine = {"rank": self.rank, "owned": owned, "ghosts": ghosts,
                 "migrated": s.migrated, "halo_s": s.timers["halo"],
                 "rebuild_s": s.timers["migration"]}
         ranks = self.comm.gather(mine, root=0)
         if ranks is None:
             return None
         return {"ranks": self.comm.Get_size(), "axis": "xyz"[s.axis],
-                "cuts": [float(c) for c in s.cuts[1:-1]] if s.cuts is not None else [],
+                "cuts": [float(c) for c in cuts[1:-1]] if cuts is not None else [],
                 "ghost_cutoff": s.cutoff, "rebalance_threshold": s.rebalance,
                 "rebalances": s.rebalances, "rebuilds": self.local.contacts.rebuilds,
                 "gas": "replicated" if self.coupler is not None else "none",

@@ -45,6 +45,7 @@ from .liquid import (
     check_positive,
     check_spray_arrays,
 )
+from .ranks import OneProcess
 
 log = logging.getLogger(__name__)
 
@@ -99,6 +100,8 @@ class NozzleZoneSpray:
         self._area_ext = [xp.asarray(np.append(level_areas(nz), 1.0)) for nz in self.nozzles]
         self._pos = [xp.asarray(nz.position) for nz in self.nozzles]
         self._dir = [xp.asarray(nz.direction) for nz in self.nozzles]
+        #: where the particles are (:mod:`.ranks`): the level sums are over all ranks
+        self.ranks = OneProcess()
 
     def levels_of(self, k: int, x):
         """(N,) int64 level of every particle centre in nozzle k's cone; ``levels`` for
@@ -119,23 +122,24 @@ class NozzleZoneSpray:
         n = nz.levels
         level = self.levels_of(k, x)
         area = self._area_ext[k]
-        fill = xp.bincount(level, weights=a_csp, minlength=n + 1)[:n] / area[:n]
+        fill = self.ranks.sum(xp.bincount(level, weights=a_csp, minlength=n + 1)[:n]) / area[:n]
         m_level, m_out = level_streams(xp, nz.mass_flow * dt, fill)
         m_ext = xp.concatenate([m_level, xp.zeros(1)])
         fill_ext = xp.concatenate([fill, xp.zeros(1)])
         received = m_ext[level] * (a_csp / area[level]) / xp.maximum(fill_ext[level], 1.0)
         return received, m_out
 
-    def deposit(self, x, radius, dt: float, liquid, spray) -> SprayStepLedger:
+    def deposit(self, x, radius, dt: float, liquid, spray, pid=None) -> SprayStepLedger:
         """One spray step of length dt [s]: add each particle's mass to ``liquid`` and
         ``spray[:, 0]``, +1 to ``spray[:, 1]`` where it received mass, update ``spray[:, 2]``
-        (wetted fraction); returns the step's mass balance."""
+        (wetted fraction); returns the step's mass balance (deposited: over all ranks).
+        ``pid`` (N,): the particles' ids (unused here; the ray caster's tie-break)."""
         xp = self.be.xp
         n = check_spray_arrays(x, radius, liquid, spray)
         sprayed = sum(nz.mass_flow for nz in self.nozzles) * float(dt)
         received = xp.zeros(n)
         passed = 0.0
-        if n:
+        if n or self.ranks.collective:
             a_csp = math.pi * radius * radius
             for k in range(len(self.nozzles)):
                 r_k, out_k = self.received_from(k, x, a_csp, dt)
@@ -146,4 +150,5 @@ class NozzleZoneSpray:
         hit = (received > 0.0).astype(np.int8)
         hits = book_deposit(self.be, received, hit, radius, liquid, spray,
                             self.liquid_density, self.film_thickness)
-        return SprayStepLedger(sprayed, float(received.sum()), float(passed), hits)
+        deposited = float(self.ranks.sum(received.sum().reshape(1))[0])
+        return SprayStepLedger(sprayed, deposited, float(passed), hits)

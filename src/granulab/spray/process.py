@@ -32,6 +32,7 @@ import numpy as np
 from ..config.spray_schema import SPRAY_MODELS
 from ..errors import CaseError
 from .liquid import book_deposit
+from .ranks import OneProcess
 from .tracker import ZoneTracker
 from .zone import EXTRUDED, REVOLVED, SprayZone
 
@@ -92,6 +93,15 @@ class SprayProcess:
             self.mass_flow = sum(d.rate * d.m_d for d in self.droplets)
         self._pending_dt = 0.0
         self._t_pending = 0.0
+        #: where the particles are (:mod:`.ranks`): all here, or a rank's owned rows
+        self.ranks = OneProcess()
+
+    def set_ranks(self, ranks) -> None:
+        """Deposit on the rows ``ranks`` owns and reduce the global sums over its ranks
+        (the decomposition layer: :mod:`granulab.parallel.spray`)."""
+        self.ranks = ranks
+        if self.continuous is not None:
+            self.continuous.ranks = ranks
 
     def _continuous_model(self, sp):
         from .liquid import Nozzle
@@ -142,7 +152,9 @@ class SprayProcess:
         if self.model == "zone" and self.mass_flow > 0.0:
             self._deposit_zone(h)
         elif self.continuous is not None:
-            step = self.continuous.deposit(st.x, st.radius, h, st.liquid, st.spray)
+            k = self.ranks.n_owned(st.n)
+            step = self.continuous.deposit(st.x[:k], st.radius[:k], h, st.liquid[:k],
+                                           st.spray[:k], pid=st.pid[:k])
             self.ledger["sprayed"] += step.sprayed
             self.ledger["on_particles"] += step.deposited
             self.ledger["overspray"] += step.passed
@@ -166,21 +178,24 @@ class SprayProcess:
                        "droplets_sprayed": tot["n_sprayed"], "droplets_airborne": tot["n_airborne"]}
 
     def _deposit_zone(self, dt: float) -> None:
+        """The step's liquid M dt shared by the particles inside the zone in proportion to
+        pi r^2; the total cross-section is summed over all ranks (:mod:`.ranks`)."""
         st, xp = self.state, self.be.xp
         m = self.mass_flow * dt
         self.ledger["sprayed"] += m
-        if st.n == 0:
+        k = self.ranks.n_owned(st.n)
+        if k == 0 and not self.ranks.collective:
             self.ledger["overspray"] += m
             return
-        inside = self.tracker.inside()
-        a = xp.where(inside, st.radius * st.radius, 0.0)
-        total = float(xp.sum(a))
+        inside = self.tracker.inside()[:k]
+        a = xp.where(inside, st.radius[:k] * st.radius[:k], 0.0)
+        total = float(self.ranks.sum(xp.sum(a).reshape(1))[0])
         if total <= 0.0:
             self.ledger["overspray"] += m
             return
         # liquid, received mass, spray events and wetted fraction as the other models book them
-        book_deposit(self.be, a * (m / total), inside.astype(np.int8), st.radius, st.liquid,
-                     st.spray, self.liquid_density, self.film_thickness)
+        book_deposit(self.be, a * (m / total), inside.astype(np.int8), st.radius[:k],
+                     st.liquid[:k], st.spray[:k], self.liquid_density, self.film_thickness)
         self.ledger["on_particles"] += m
 
     # ------------------------------------------------------------------ collection

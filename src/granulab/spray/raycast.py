@@ -43,6 +43,7 @@ from .liquid import (
     check_positive,
     check_spray_arrays,
 )
+from .ranks import OneProcess
 
 log = logging.getLogger(__name__)
 
@@ -246,6 +247,8 @@ class RaycastSpray:
         for nz in self.nozzles:
             dirs, t_max = cone_rays(nz)
             self._rays.append((xp.asarray(nz.position), xp.asarray(dirs), xp.asarray(t_max)))
+        #: where the particles are (:mod:`.ranks`): a ray's first particle over all ranks
+        self.ranks = OneProcess()
 
     def _near_cone(self, nozzle: Nozzle, x, radius):
         """Boolean (N,): the sphere may intersect the cone (conservative: the distance of
@@ -301,10 +304,14 @@ class RaycastSpray:
         ray_walk_body(be, n_rays, **args, mode=2, out_start=start, out_j=out_j)
         return RayHits(hit, t_hit, start, out_j)
 
-    def deposit(self, x, radius, dt: float, liquid, spray) -> SprayStepLedger:
+    def deposit(self, x, radius, dt: float, liquid, spray, pid=None) -> SprayStepLedger:
         """One spray step of length dt [s]: each ray's ``mass_flow dt / rays`` to its first
         particle; +1 spray event per particle hit (any ray; with ``all_hits`` any
-        intersection); wetted fraction update; returns the step's mass balance."""
+        intersection); wetted fraction update; returns the step's mass balance.
+
+        ``pid`` (N,) int64: the particles' ids, for the ranks' choice of a ray's first
+        particle under MPI (:mod:`.ranks`; the nearest entry, equal distances to the
+        lower id); unused on one process."""
         xp = self.be.xp
         n = check_spray_arrays(x, radius, liquid, spray)
         sprayed = sum(nz.mass_flow for nz in self.nozzles) * float(dt)
@@ -314,9 +321,10 @@ class RaycastSpray:
         for k, nz in enumerate(self.nozzles):
             m_ray = nz.mass_flow * float(dt) / nz.rays
             res = self.cast(k, x, radius)
-            per = xp.bincount(res.hit + 1, minlength=n + 1)  # [0]: rays that hit nothing
+            first, missed = self.ranks.first_hits(res.hit, res.t_hit, pid)
+            per = xp.bincount(first + 1, minlength=n + 1)  # [0]: rays that hit nothing here
             received += per[1:] * m_ray
-            passed += int(per[0]) * m_ray
+            passed += (int(per[0]) if missed is None else missed) * m_ray
             if self.all_hits:
                 flagged |= xp.bincount(res.j, minlength=n)[:n] > 0
             else:
@@ -324,4 +332,5 @@ class RaycastSpray:
         hit = flagged.astype(np.int8)
         hits = book_deposit(self.be, received, hit, radius, liquid, spray,
                             self.liquid_density, self.film_thickness)
-        return SprayStepLedger(sprayed, float(received.sum()), float(passed), hits)
+        deposited = float(self.ranks.sum(received.sum().reshape(1))[0])
+        return SprayStepLedger(sprayed, deposited, float(passed), hits)

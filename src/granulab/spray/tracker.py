@@ -132,21 +132,27 @@ class ZoneTracker:
             state.add_array(name, shape, dtype, fill)
         self.dropped = 0
         self._since_check = 0
+        #: rows tracked and drained: all (None), or the first ``rows()`` (a rank's owned
+        #: particles under MPI; its ghosts are another rank's, tracked there)
+        self.rows = None
+
+    def _n(self) -> int:
+        return self.state.n if self.rows is None else self.rows()
 
     def step(self, t0: float, dt: float) -> None:
         """After a DEM step from t0 to t0 + dt [s]."""
         st = self.state
-        zone_track_body(self.be, st.n, x=st.x, zp=self.zp, t0=float(t0), dt=float(dt),
+        zone_track_body(self.be, self._n(), x=st.x, zp=self.zp, t0=float(t0), dt=float(dt),
             n_bisect=BISECTION_STEPS, flag=st.zone_flag, prev=st.zone_prev, entry=st.zone_entry,
             slots=st.zone_slots, count=st.zone_count, residence=st.residence)
         self._since_check += 1
 
     def needs_drain(self) -> bool:
         """True when some particle's slots are nearly full (checked every few steps)."""
-        if self._since_check < DRAIN_CHECK_EVERY or self.state.n == 0:
+        if self._since_check < DRAIN_CHECK_EVERY or self._n() == 0:
             return False
         self._since_check = 0
-        return int(self.be.xp.max(self.state.zone_count)) >= SLOTS - 1
+        return int(self.be.xp.max(self.state.zone_count[:self._n()])) >= SLOTS - 1
 
     def drain(self) -> dict[str, np.ndarray]:
         """Collect and clear the completed passes: the pass table rows (pid (P,) int64,
@@ -154,9 +160,10 @@ class ZoneTracker:
         st, xp, be = self.state, self.be.xp, self.be
         empty = {"pid": np.zeros(0, np.int64), "t_in": np.zeros(0), "t_out": np.zeros(0),
                  "x_in": np.zeros((0, 3)), "x_out": np.zeros((0, 3))}
-        if st.n == 0:
+        n = self._n()
+        if n == 0:
             return empty
-        idx = xp.nonzero(st.zone_count)[0]
+        idx = xp.nonzero(st.zone_count[:n])[0]
         if int(idx.shape[0]) == 0:
             return empty
         count = be.to_host(st.zone_count[idx]).astype(np.int64)
