@@ -85,11 +85,13 @@ def test_spray_under_mpi_matches_the_single_process_run(sprayed, model):
     total, the nozzle-zone model's level sums and the liquid deposited are summed over the
     ranks in rank order, a ray's first particle is the nearest over the ranks.  Against
     the one-process run after 200 steps: the same particles sprayed the same number of
-    times (spray hits equal), each particle's liquid within 1e-12 relative (measured: 0
-    for the ray caster, whose deposits are the same numbers; ~1e-16 for the zone and
-    nozzle-zone models, the round-off of the sums taken over partial sums), the same
-    sprayed total to the bit, overspray within 1e-12 relative; the liquid ledger closes
-    to 1e-12 relative at every output on both; particle count, mass exact."""
+    times (spray hits equal), each particle's liquid within 1e-12 relative (measured:
+    equal to the bit for all three models here; the ray caster's deposits are the same
+    numbers by construction, the zone and nozzle-zone shares may differ by the round-off
+    of sums taken over the ranks' partial sums), the same sprayed total to the bit,
+    overspray within 1e-12 relative (measured 1e-15 for the nozzle-zone model, 0 for the
+    others); the liquid ledger closes to 1e-12 relative at every output on both
+    (measured 4e-15 at most); particle count, mass exact."""
     d = sprayed / model
     _, s = _state(d / "serial")
     ck, p = _state(d / "par", step=200)

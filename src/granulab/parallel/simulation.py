@@ -10,9 +10,18 @@ through the single-process code path (:class:`granulab.simulation.Simulation`): 
 files, same stats.  ``parallel.json`` there records the decomposition (cuts, rebuilds,
 migrations, time in the ghost exchange and in rebuilds, per rank).
 
-The analysis probes sample the gathered state on rank 0 (one gather per sample step).
-Not supported yet under MPI (a clear error): ``--resume``, ``--from``, a spray,
-pour/outlets, a GPU backend.
+Every checkpoint is a re-localization point: after rank 0 writes the gathered state, every
+rank rebuilds its local state from it (the mirror is gathered on all ranks for that) as a
+resumed run does from the file, so ``--resume`` continues a decomposed run bit for bit
+(same ranks, same machine); a one-process checkpoint, or one from another number of
+ranks, resumes the same way.  ``--from DIR[:TIME]`` (with ``--contacts``) builds the
+mirror from another run as on one process.
+
+The continuous sprays (``zone``, ``nozzle_zone``, ``raycast``) act on each rank's owned
+particles with their global sums reduced over the ranks (:mod:`.spray`).  The analysis
+probes sample the gathered state on rank 0 (one gather per sample step).  Not supported
+yet under MPI (a clear error, exit code 2): the droplet spray, pour/outlets, wet contacts,
+the thermal subsystem, a GPU backend.
 """
 from __future__ import annotations
 
