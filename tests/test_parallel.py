@@ -402,8 +402,10 @@ def test_from_with_contacts_under_mpi(runs, tmp_path):
     particles and contact history at 0.0025 s as the same ``--from`` run on one process
     does: their first checkpoints (after the initial force pass, which advances the
     springs by one increment) hold the source's touching pairs with the same springs
-    (1e-13 m; they reach 1e-6 m), and 100 steps on the two are within 1e-12 m, every
-    particle once with its mass and liquid."""
+    (1e-13 m; they reach 1e-6 m) and the same wall forces, and 100 steps on the two are
+    within 1e-12 m, every particle once with its mass and liquid.  (This test found the
+    one-process run skipping every wall contact until its first rebuild: the kept valid
+    contact list came without a wall mask; DEMSolver.initialize now computes it.)"""
     src = f"{runs / 'serial'}:0.0025"
     for name, launch in (("one", _serial), ("two", lambda d, *a: _mpi(d, *a))):
         launch(tmp_path, "run", str(runs / "case.toml"), "--out", str(tmp_path / name), "--from",
@@ -424,6 +426,11 @@ def test_from_with_contacts_under_mpi(runs, tmp_path):
     assert len(s0) > 20 and set(s0) == set(one) == set(two)
     assert max(float(np.max(np.abs(one[k] - two[k]))) for k in s0) < 1e-13
     assert max(float(np.max(np.abs(one[k]))) for k in s0) > 1e-8
+    # the walls act from the first step on both (one process kept the source's valid
+    # contact list: its wall mask is computed at the start, not left empty to a rebuild)
+    w1, w2 = (load_checkpoint(list_checkpoints(tmp_path / n)[0][1]).arrays["wall_tally"][:, :, 2]
+              for n in ("one", "two"))
+    assert w1.sum() > 0 and w1.sum() == pytest.approx(w2.sum(), rel=1e-9)
     _, f1 = _final(tmp_path / "one")
     ck, f2 = _final(tmp_path / "two")
     assert ck.time == pytest.approx(0.00125, abs=1e-12)

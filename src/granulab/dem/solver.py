@@ -332,9 +332,14 @@ class DEMSolver:
         layer (:mod:`granulab.parallel`) refreshes its ghost particles here."""
 
     def initialize(self, state: ParticleState, dt: float) -> None:
-        """Forces at the initial positions (needed by the first half kick)."""
+        """Forces at the initial positions (needed by the first half kick).  A valid
+        contact list given with the state (``--from DIR --contacts``) is kept, but the
+        wall mask (which walls each particle may touch, set at a rebuild) is computed
+        here: without it every wall contact would be skipped until the first rebuild."""
         if not state.contacts.valid:
             self.rebuild_neighbors(state)
+        else:
+            self.update_wall_mask(state)
         self.compute_forces(state, dt)
         self.forces_ready = True
 
