@@ -374,15 +374,17 @@ def test_mpi_resume_is_bit_identical_to_the_uninterrupted_decomposed_run(stopped
 
 def test_one_process_checkpoint_resumes_under_mpi(runs, tmp_path):
     """The single-process run's checkpoint at 0.0025 s (rows re-sorted, a valid contact
-    list) continues on 2 ranks to 0.005 s: within 1e-12 m and 1e-9 m/s of the
-    single-process run's own end (the tolerance of the decomposed-vs-one-process
-    comparison above: the force sums run in another order, round-off), with the same
-    touching pairs and springs (1e-13 m), every particle once and its mass and liquid
-    exact."""
+    list) continues on 3 ranks (two cuts; oversubscribed here) to 0.005 s: within
+    1e-12 m and 1e-9 m/s of the single-process run's own end (the tolerance of the
+    decomposed-vs-one-process comparison above: the force sums run in another order,
+    round-off; measured 1e-16 m), with the same touching pairs and springs (1e-13 m),
+    every particle once and its mass and liquid exact.  (A resume whose pair records
+    were routed by the checkpoint's coordinates instead of those after the first
+    drift lost the history of a particle crossing a cut in that step: 5e-11 m here.)"""
     d = tmp_path / "serial"
     shutil.copytree(runs / "serial", d)
     _drop_checkpoints_after(d, 200)
-    _mpi(tmp_path, "run", "--resume", str(d))
+    _mpi(tmp_path, "run", "--resume", str(d), n=3)
     ck, fp = _final(d)
     _, fs = _final(runs / "serial")
     assert ck.time == pytest.approx(0.005, abs=1e-12)
@@ -394,7 +396,7 @@ def test_one_process_checkpoint_resumes_under_mpi(runs, tmp_path):
     assert len(s) > 20 and set(s) == set(p)
     assert max(float(np.max(np.abs(s[k] - p[k]))) for k in s) < 1e-13
     info = json.loads((d / "parallel.json").read_text())
-    assert info["ranks"] == 2 and sum(r["owned"] for r in info["per_rank"]) == 714
+    assert info["ranks"] == 3 and sum(r["owned"] for r in info["per_rank"]) == 714
 
 
 def test_from_with_contacts_under_mpi(runs, tmp_path):

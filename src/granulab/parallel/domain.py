@@ -233,14 +233,14 @@ class DecomposedDEMSolver(DEMSolver):
         responsible = np.arange(n) < n_own
         rec = pair_records(be.to_host(nl.start), be.to_host(nl.j), be.to_host(nl.hist),
                            be.to_host(nl.touch), host["pid"], responsible, host["x"][:, self.axis])
-        if self._pending is not None:
-            rec = {k: np.concatenate([rec[k], self._pending[k]]) for k in rec}
-            self._pending = None
         own = take(host, slice(0, n_own))
         r_max = max(comm.allgather(float(own["radius"].max()) if n_own else 0.0))
         self.cutoff = 2.0 * r_max + self.reach + nl.skin
         ax = self.axis
         coord = own["x"][:, ax]
+        if self._pending is not None:  # (every rank: they all localized together)
+            rec = {k: np.concatenate([rec[k], v]) for k, v in self._refreshed_pending(own, coord).items()}
+            self._pending = None
         # 2. rebalance
         first = rebalance = self.cuts is None
         if not rebalance:
@@ -293,6 +293,24 @@ class DecomposedDEMSolver(DEMSolver):
         self._check_conservation(new_own, own)
         super().rebuild_neighbors(state)
         self.timers["migration"] += _time.perf_counter() - t0
+
+    def _refreshed_pending(self, own: Rows, coord: np.ndarray) -> dict:
+        """Collective: the pair records taken at :meth:`localize`, their two particles'
+        coordinates ``ca``, ``cb`` set to where the particles are now.  The records go to
+        the ranks whose slabs hold those coordinates; the ones of the localized state
+        may be a drift step old (a localize at a checkpoint, the rebuild after the next
+        step's drift), and a particle that crossed a cut in that step would otherwise
+        send its pairs' history to the wrong rank (an allgather of the owned ids and
+        coordinates, once per localize)."""
+        rec = dict(self._pending)
+        pids = np.concatenate(self.comm.allgather(own["pid"]))
+        cs = np.concatenate(self.comm.allgather(np.ascontiguousarray(coord)))
+        order = np.argsort(pids, kind="stable")
+        sp, sc = pids[order], cs[order]
+        if rec["pa"].size:
+            rec["ca"] = sc[np.searchsorted(sp, rec["pa"])]
+            rec["cb"] = sc[np.searchsorted(sp, rec["pb"])]
+        return rec
 
     def _check_conservation(self, own: Rows, before: Rows) -> None:
         """Every rebuild: the owned counts add up to the particles at the start.  With
