@@ -235,7 +235,8 @@ def test_decomposed_run_matches_the_single_process_bed(runs):
     particle's contact forces are added in another order (its local neighbours differ)
     and a pair straddling the cut is computed on both ranks, each from its own side, so
     the runs differ from the first contact at round-off and collisions amplify that.
-    Measured after 400 steps: positions 5e-17 m, velocities 3e-13 m/s apart, the stats
+    Measured after 400 steps (a checkpoint at 200, which re-localizes the ranks):
+    positions 1.4e-16 m, velocities 2.2e-13 m/s apart, the stats
     rows equal to the 10 digits of stats.csv.  Asserted with margin for a chaotic
     amplification on another CPU: positions 1e-12 m, velocities 1e-9 m/s, the stats
     (bed height, mean height, kinetic energy, mean speed, gas pressure drop: the gas
@@ -278,8 +279,8 @@ def _touching_pairs(d: Path) -> dict:
 def test_contact_history_is_carried_across_ranks(runs):
     """The springs of every touching pair at the end (gathered from both ranks, after
     the migrations and cut moves) are those of the single-process run: the same set of
-    touching pairs (98 here), each tangential / rolling spring within 1e-13 m (the
-    springs reach 2.4e-6 m; measured 4e-17 m apart: round-off of the different force
+    touching pairs (107 here), each tangential / rolling spring within 1e-13 m (the
+    springs reach 6.8e-6 m; measured 6e-16 m apart: round-off of the different force
     order, as for the positions).  A run that
     dropped a pair's history at a migration would restart its spring from zero."""
     s, p = _touching_pairs(runs / "serial"), _touching_pairs(runs / "par")
