@@ -23,7 +23,8 @@ by all ranks together (:meth:`needs_rebuild`), :meth:`rebuild_neighbors`
 
 Particle count, mass and liquid are conserved exactly by construction (rows are moved,
 never recomputed); the count is checked at every rebuild, and with ``check=True`` every
-particle's mass and liquid against the start, by id, to the bit.
+particle's mass against the start and its liquid against the rows it migrated with (a
+spray adds liquid between rebuilds), by id, to the bit.
 """
 from __future__ import annotations
 
@@ -139,10 +140,19 @@ class DecomposedDEMSolver(DEMSolver):
         self.migrated = 0
 
     # ------------------------------------------------------------------ setup
-    def localize(self, full: ParticleState) -> ParticleState:
+    def localize(self, full: ParticleState, into: ParticleState | None = None) -> ParticleState:
         """This rank's local state from the replicated ``full`` one: an even block of
-        the particles as owned (the first rebuild moves them to their slabs) and the
-        contact history of the pairs whose lower-id particle is in the block."""
+        the particles (in ``full``'s row order) as owned, no ghosts, the contact list
+        marked for rebuild (the next step's rebuild places the slab cuts at the count
+        quantiles and moves the particles to their slabs) and, as pair records, the
+        contact history of the pairs whose lower-id particle is in the block.
+
+        ``into``: an existing local state to reload in place (its contact-rebuild count
+        kept), as at every checkpoint of a decomposed run and at a resume: the local
+        layout is then a function of ``full`` alone, so a run resumed from a checkpoint
+        takes the same steps, bit for bit, as the run that wrote it went on to take
+        (:class:`~granulab.parallel.simulation.ParallelSimulation`).  Collective only in
+        that every rank must call it (no communication here)."""
         host = full.to_host()
         names = full.particle_array_names()
         n = full.n
@@ -152,11 +162,19 @@ class DecomposedDEMSolver(DEMSolver):
         rows = take({k: host[k] for k in names}, block)
         self._pending = pair_records(host["nl_start"], host["nl_j"], host["nl_hist"],
                                      host["nl_touch"], host["pid"], block, host["x"][:, self.axis])
-        local = ParticleState(self.be, 0, full.n_walls, full.H, full.contacts.skin,
-                              resort_every=0, mesh=full.slot_tri.shape[1] > 0,
-                              reach=full.contacts.reach)
-        local._extra = dict(full._extra)
+        if into is None:
+            local = ParticleState(self.be, 0, full.n_walls, full.H, full.contacts.skin,
+                                  resort_every=0, mesh=full.slot_tri.shape[1] > 0,
+                                  reach=full.contacts.reach)
+            local._extra = dict(full._extra)
+            rebuilds = 0
+        else:
+            local = into
+            rebuilds = into.contacts.rebuilds
+        self.cuts = None
+        self._send, self._recv = {}, {}
         self._load(local, rows, empty_records(full.H), full.time, full.step_count)
+        local.contacts.rebuilds = rebuilds
         self.n_own = hi - lo
         order = np.argsort(host["pid"], kind="stable")
         self._ref = (n, host["pid"][order], host["mass"][order], host["liquid"][order])
@@ -215,14 +233,14 @@ class DecomposedDEMSolver(DEMSolver):
         responsible = np.arange(n) < n_own
         rec = pair_records(be.to_host(nl.start), be.to_host(nl.j), be.to_host(nl.hist),
                            be.to_host(nl.touch), host["pid"], responsible, host["x"][:, self.axis])
-        if self._pending is not None:
-            rec = {k: np.concatenate([rec[k], self._pending[k]]) for k in rec}
-            self._pending = None
         own = take(host, slice(0, n_own))
         r_max = max(comm.allgather(float(own["radius"].max()) if n_own else 0.0))
         self.cutoff = 2.0 * r_max + self.reach + nl.skin
         ax = self.axis
         coord = own["x"][:, ax]
+        if self._pending is not None:  # (every rank: they all localized together)
+            rec = {k: np.concatenate([rec[k], v]) for k, v in self._refreshed_pending(own, coord).items()}
+            self._pending = None
         # 2. rebalance
         first = rebalance = self.cuts is None
         if not rebalance:
@@ -272,41 +290,68 @@ class DecomposedDEMSolver(DEMSolver):
         self._load(state, rows, rec_new, state.time, state.step_count)
         nl.rebuilds = rebuilds
         self.n_own = n_own_new
-        self._check_conservation(new_own)
+        self._check_conservation(new_own, own)
         super().rebuild_neighbors(state)
         self.timers["migration"] += _time.perf_counter() - t0
 
-    def _check_conservation(self, own: Rows) -> None:
+    def _refreshed_pending(self, own: Rows, coord: np.ndarray) -> dict:
+        """Collective: the pair records taken at :meth:`localize`, their two particles'
+        coordinates ``ca``, ``cb`` set to where the particles are now.  The records go to
+        the ranks whose slabs hold those coordinates; the ones of the localized state
+        may be a drift step old (a localize at a checkpoint, the rebuild after the next
+        step's drift), and a particle that crossed a cut in that step would otherwise
+        send its pairs' history to the wrong rank (an allgather of the owned ids and
+        coordinates, once per localize)."""
+        rec = dict(self._pending)
+        pids = np.concatenate(self.comm.allgather(own["pid"]))
+        cs = np.concatenate(self.comm.allgather(np.ascontiguousarray(coord)))
+        order = np.argsort(pids, kind="stable")
+        sp, sc = pids[order], cs[order]
+        if rec["pa"].size:
+            rec["ca"] = sc[np.searchsorted(sp, rec["pa"])]
+            rec["cb"] = sc[np.searchsorted(sp, rec["pb"])]
+        return rec
+
+    def _check_conservation(self, own: Rows, before: Rows) -> None:
         """Every rebuild: the owned counts add up to the particles at the start.  With
-        ``check``: every particle is owned exactly once, with its own mass and liquid to
-        the bit (an allgather of the owned ids, masses, liquids compared with the start,
-        by id), so the totals are those of the start exactly (reported as math.fsum)."""
-        n0, pid0, mass0, liquid0 = self._ref
+        ``check``: every particle is owned exactly once, with its own mass of the start
+        and its own liquid of just before this rebuild (``before``: the owned rows it
+        migrated; a spray changes the liquid between rebuilds, the migration must not),
+        by id, to the bit (allgathers of the owned ids, masses, liquids), so the totals
+        are conserved exactly (reported as math.fsum)."""
+        n0, pid0, mass0, _liquid0 = self._ref
         n = sum(self.comm.allgather(int(own["pid"].shape[0])))
         if n != n0:
             raise AssertionError(f"decomposition lost particles: {n} owned in all, {n0} at the start")
         if not self.check:
             return
-        pids = np.concatenate(self.comm.allgather(own["pid"]))
-        order = np.argsort(pids, kind="stable")
-        mass = np.concatenate(self.comm.allgather(own["mass"]))[order]
-        liquid = np.concatenate(self.comm.allgather(own["liquid"]))[order]
+
+        def by_id(rows):
+            pids = np.concatenate(self.comm.allgather(rows["pid"]))
+            order = np.argsort(pids, kind="stable")
+            return (pids[order], np.concatenate(self.comm.allgather(rows["mass"]))[order],
+                    np.concatenate(self.comm.allgather(rows["liquid"]))[order])
+
+        pids, mass, liquid = by_id(own)
+        _, _, liquid1 = by_id(before)
         bad = []
-        if not np.array_equal(pids[order], pid0):
+        if not np.array_equal(pids, pid0):
             bad.append("the owned particle ids are not those of the start, each once")
         elif not np.array_equal(mass, mass0):
             bad.append(f"total mass {math.fsum(mass)!r} kg, {math.fsum(mass0)!r} kg at the start "
                        f"({int(np.count_nonzero(mass != mass0))} particle(s) changed)")
-        elif not np.array_equal(liquid, liquid0):
-            bad.append(f"total liquid {math.fsum(liquid)!r} kg, {math.fsum(liquid0)!r} kg at the "
-                       f"start ({int(np.count_nonzero(liquid != liquid0))} particle(s) changed)")
+        elif not np.array_equal(liquid, liquid1):
+            bad.append(f"total liquid {math.fsum(liquid)!r} kg, {math.fsum(liquid1)!r} kg before "
+                       f"the migration ({int(np.count_nonzero(liquid != liquid1))} particle(s) "
+                       "changed)")
         if bad:
             raise AssertionError("decomposition broke conservation: " + "; ".join(bad))
 
     # ------------------------------------------------------------------ gather
-    def gather(self, state: ParticleState, root: int = 0):
+    def gather(self, state: ParticleState, root: int = 0, everywhere: bool = False):
         """Collective: (rows of all owned particles sorted by id, pair records of every
-        pair with history) on ``root``; (None, None) elsewhere."""
+        pair with history) on ``root`` (on every rank with ``everywhere``: an
+        allgather); (None, None) elsewhere."""
         be = self.be
         names = state.particle_array_names()
         own = {k: be.to_host(getattr(state, k))[:self.n_own] for k in names}
@@ -316,7 +361,8 @@ class DecomposedDEMSolver(DEMSolver):
         rec = pair_records(be.to_host(nl.start), be.to_host(nl.j), be.to_host(nl.hist),
                            be.to_host(nl.touch), pid, responsible,
                            be.to_host(state.x)[:, self.axis])
-        parts = self.comm.gather((own, rec), root=root)
+        parts = (self.comm.allgather((own, rec)) if everywhere
+                 else self.comm.gather((own, rec), root=root))
         if parts is None:
             return None, None
         rows = concat([p[0] for p in parts])

@@ -10,9 +10,18 @@ through the single-process code path (:class:`granulab.simulation.Simulation`): 
 files, same stats.  ``parallel.json`` there records the decomposition (cuts, rebuilds,
 migrations, time in the ghost exchange and in rebuilds, per rank).
 
-The analysis probes sample the gathered state on rank 0 (one gather per sample step).
-Not supported yet under MPI (a clear error): ``--resume``, ``--from``, a spray,
-pour/outlets, a GPU backend.
+Every checkpoint is a re-localization point: after rank 0 writes the gathered state, every
+rank rebuilds its local state from it (the mirror is gathered on all ranks for that) as a
+resumed run does from the file, so ``--resume`` continues a decomposed run bit for bit
+(same ranks, same machine); a one-process checkpoint, or one from another number of
+ranks, resumes the same way.  ``--from DIR[:TIME]`` (with ``--contacts``) builds the
+mirror from another run as on one process.
+
+The continuous sprays (``zone``, ``nozzle_zone``, ``raycast``) act on each rank's owned
+particles with their global sums reduced over the ranks (:mod:`.spray`).  The analysis
+probes sample the gathered state on rank 0 (one gather per sample step).  Not supported
+yet under MPI (a clear error, exit code 2): the droplet spray, pour/outlets, wet contacts,
+the thermal subsystem, a GPU backend.
 """
 from __future__ import annotations
 
@@ -29,6 +38,7 @@ from ..simulation import RunSummary, Simulation
 from .decomposition import AXES
 from .domain import DecomposedDEMSolver, records_to_csr
 from .gas import OwnedVoidFraction
+from .spray import SprayRanks
 
 log = logging.getLogger(__name__)
 
@@ -43,7 +53,7 @@ class ParallelSimulation(Simulation):
     (:class:`~granulab.config.schema.ParallelSettings`: the slab cut axis, the count
     imbalance that moves the cuts, exact conservation asserts at every rebuild)."""
 
-    def __init__(self, case, out_dir=None, device=None, comm=None):
+    def __init__(self, case, out_dir=None, device=None, comm=None, resume=None):
         from ..config.schema import ParallelSettings
 
         if comm is None:
@@ -52,9 +62,9 @@ class ParallelSimulation(Simulation):
         self.comm = comm
         self.rank = comm.Get_rank()
         self._stop_flag = False
-        super().__init__(case, out_dir=out_dir, device=device)
+        super().__init__(case, out_dir=out_dir, device=device, resume=resume)
         par = self.case.parallel or ParallelSettings()
-        keys = {"spray": "spray", "particle_flow": "pour/outlets",
+        keys = {"particle_flow": "pour/outlets",
                 "wet": "wet contacts (dem.cohesion = \"liquid_bridge\" / restitution_wet: bridges "
                        "across the cut are not exchanged)",
                 "thermal": "thermal"}
@@ -62,8 +72,16 @@ class ParallelSimulation(Simulation):
         if bad:
             raise ParallelUnsupported(
                 f"case {self.case.case.name!r}: {' and '.join(bad)} not supported under MPI yet "
-                f"(allowed under mpirun: DEM, gas and coupling, probes; run this case on one "
-                "process)", key=bad[0], file=self.case.source)
+                f"(allowed under mpirun: DEM, gas and coupling, the continuous sprays, probes; "
+                "run this case on one process)", key=bad[0], file=self.case.source)
+        spray = self.subsystem("spray")
+        if spray is not None and spray.spray.droplets:
+            raise ParallelUnsupported(
+                f"case {self.case.case.name!r}: spray.model = \"droplets\" is not supported under "
+                "MPI yet (the droplets would have to find their particles on other ranks); "
+                "allowed under mpirun: spray.model = \"none\", \"zone\", \"nozzle_zone\", "
+                "\"raycast\"; run this case on one process", key="spray.model",
+                file=self.case.source)
         self.mirror = self.state
         self._mirror_pid = self.backend.to_host(self.mirror.pid).copy()
         # mirror row of the k-th smallest id (the built particles' ids are their rows)
@@ -81,6 +99,8 @@ class ParallelSimulation(Simulation):
             c = self.coupler
             c.dem, c.state = solver, self.local
             c.vf = OwnedVoidFraction(c.vf, comm, lambda: solver.n_own)
+        self._spray = (SprayRanks(spray, comm, self.backend, self.local, lambda: solver.n_own)
+                       if spray is not None else None)
         probes = self.subsystem("probes")
         if probes is not None and probes.every:
             probes.after_dem_step = self._sample_probes
@@ -118,10 +138,11 @@ class ParallelSimulation(Simulation):
         self._stop_flag = bool(value)
 
     # ------------------------------------------------------------------ gather, output
-    def sync_mirror(self) -> None:
-        """Collective: rank 0's mirror gets every owned particle's arrays (in id order)
-        and the contact history of every pair (a half list marked for rebuild)."""
-        rows, rec = self.solver.gather(self.local)
+    def sync_mirror(self, everywhere: bool = False) -> None:
+        """Collective: rank 0's mirror (every rank's with ``everywhere``) gets every owned
+        particle's arrays (in id order) and the contact history of every pair (a half
+        list marked for rebuild)."""
+        rows, rec = self.solver.gather(self.local, everywhere=everywhere)
         if rows is None:
             return
         m, xp = self.mirror, self.backend.xp
@@ -136,49 +157,98 @@ class ParallelSimulation(Simulation):
         m.contacts.load(start, j, hist, touch, self.backend.to_host(m.x).copy(), valid=False)
         m.contacts.rebuilds = self.local.contacts.rebuilds
         m.time = self.local.time
+        m.step_count = self.local.step_count
+
+    def _relocalize(self) -> None:
+        """Every rank: the local state again from the (replicated) mirror: even blocks,
+        cuts at the count quantiles and the contact list rebuilt on the next step
+        (:meth:`DecomposedDEMSolver.localize`).  The slab layout before it is kept for
+        ``parallel.json`` (the last checkpoint of a run re-localizes too)."""
+        s = self.solver
+        if s.cuts is not None:
+            self._layout = (s.n_own, self.local.n - s.n_own, s.cuts.copy())
+        s.localize(self.mirror, into=self.local)
 
     @contextlib.contextmanager
     def _on_mirror(self):
         """The subsystems see the gathered state while rank 0 writes."""
         self.dem.state = self.mirror
+        if self._spray is not None:
+            self._spray.on_mirror(True)
         try:
             yield
         finally:
             self.dem.state = self.local
+            if self._spray is not None:
+                self._spray.on_mirror(False)
 
-    def _open_outputs(self) -> None:
-        if self.rank == 0:
-            super()._open_outputs()
+    def _drain_spray(self) -> None:
+        """Collective: the spray-zone passes of all ranks to rank 0's results.h5 before a
+        gather (the mirror's pass slots are then empty: none is written twice)."""
+        if self._spray is not None:
+            self._spray.drain()
 
     def _write_output(self) -> None:
+        self._drain_spray()
         self.sync_mirror()
         if self.rank == 0:
             with self._on_mirror():
                 super()._write_output()
 
     def checkpoint(self) -> Path | None:
-        self.sync_mirror()
-        if self.rank != 0:
-            return None
-        with self._on_mirror():
-            return super().checkpoint()
+        """Collective: rank 0 writes the gathered state as an ordinary checkpoint (its
+        contact list a half list marked for rebuild), then every rank re-localizes from
+        it.  So every checkpoint is a rebuild point of the run that writes it, and a
+        run resumed from it (:meth:`_restore`) starts from the very same local states:
+        the continuation is bit-identical to the uninterrupted run (same ranks, same
+        machine), whichever checkpoint it resumes from."""
+        self._drain_spray()
+        self.sync_mirror(everywhere=True)
+        path = None
+        if self.rank == 0:
+            with self._on_mirror():
+                path = super().checkpoint()
+        self._relocalize()
+        return path
+
+    def _open_outputs(self) -> None:
+        if self.rank == 0:
+            super()._open_outputs()   # resuming: loads the checkpoint, calls _restore
+        elif self.resuming:
+            self._restore(None)
+
+    def _restore(self, ck) -> None:
+        """Collective (resume): rank 0's checkpoint to every rank (a broadcast: the ranks
+        need not share a file system), restored into the mirror and the subsystems as on
+        one process, then every rank localizes from the restored mirror as the run that
+        wrote the checkpoint did right after writing it.  A checkpoint of a one-process
+        run (rows re-sorted, a valid full contact list) or of a run on another number of
+        ranks resumes the same way."""
+        ck = self.comm.bcast(ck, root=0)
+        super()._restore(ck)
+        self._mirror_pid = self.backend.to_host(self.mirror.pid).copy()
+        self._mirror_rows = np.argsort(self._mirror_pid, kind="stable")
+        self._relocalize()
 
     def write_report(self) -> Path | None:
         return super().write_report() if self.rank == 0 else None
 
     # ------------------------------------------------------------------ run
     def decomposition_info(self) -> dict | None:
-        """Collective: per-rank owned and ghost counts, rebuilds, migrations and times on
-        rank 0 (None elsewhere)."""
+        """Collective: per-rank owned and ghost counts and the cuts (of the slab layout
+        in use, else of the last one before a checkpoint re-localized the ranks),
+        rebuilds, migrations and times on rank 0 (None elsewhere)."""
         s = self.solver
-        mine = {"rank": self.rank, "owned": s.n_own, "ghosts": self.local.n - s.n_own,
+        owned, ghosts, cuts = ((s.n_own, self.local.n - s.n_own, s.cuts) if s.cuts is not None
+                               else getattr(self, "_layout", (s.n_own, 0, None)))
+        mine = {"rank": self.rank, "owned": owned, "ghosts": ghosts,
                 "migrated": s.migrated, "halo_s": s.timers["halo"],
                 "rebuild_s": s.timers["migration"]}
         ranks = self.comm.gather(mine, root=0)
         if ranks is None:
             return None
         return {"ranks": self.comm.Get_size(), "axis": "xyz"[s.axis],
-                "cuts": [float(c) for c in s.cuts[1:-1]] if s.cuts is not None else [],
+                "cuts": [float(c) for c in cuts[1:-1]] if cuts is not None else [],
                 "ghost_cutoff": s.cutoff, "rebalance_threshold": s.rebalance,
                 "rebalances": s.rebalances, "rebuilds": self.local.contacts.rebuilds,
                 "gas": "replicated" if self.coupler is not None else "none",
