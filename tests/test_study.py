@@ -276,6 +276,26 @@ def test_shipped_studies_plan_six_runs_each():
     assert sorted({r.case.apparatus.params["inlet_temperature"] for r in g}) == [303.15, 323.15]
 
 
+
+def test_shipped_seed001_study_is_the_five_case_files():
+    # cases/studies/grohn_rotor_wet.toml: one base case (b) and five named points; each
+    # point's liquid keys equal those of the shipped case file of the same letter, so
+    # the study and the five cases (validation/seed001_rotor_wet.py) run the same physics
+    from granulab.clikit import CASES_DIR
+    from granulab.config import load_case
+
+    runs = plan_runs(load_study(CASES_DIR / "studies" / "grohn_rotor_wet.toml"))
+    assert [r.id for r in runs] == ["000-a_1vol", "001-b_5vol", "002-c_low_tension",
+                                    "003-d_high_viscosity", "004-e_coating"]
+    files = ["a_1vol", "b_5vol", "c_low_tension", "d_high_viscosity", "e_coating"]
+    for run, name in zip(runs, files):
+        ref = load_case(CASES_DIR / "rotor" / f"grohn_rotor_wet_{name}.toml")
+        assert run.case.wet.initial_liquid == ref.wet.initial_liquid
+        for a, b in zip(run.case.interactions, ref.interactions):
+            assert (a.surface_tension, a.liquid_viscosity) == (b.surface_tension, b.liquid_viscosity)
+        assert run.case.run.end_time == ref.run.end_time == 2.0
+
+
 def test_localcluster_sizing_rule_and_study_imports_no_cli():
     from granulab.study import default_workers
 
