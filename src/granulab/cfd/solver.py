@@ -122,10 +122,11 @@ class GasSolver:
         if model.semi_implicit:
             self._coef = xp.zeros((7, 3 * N))
             self._const = xp.zeros(3 * N)
+            self._product = xp.zeros(3 * N)
         else:
             self._coef = xp.zeros((7, 1))
             self._const = xp.zeros(1)
-        self._product = None
+            self._product = None
         self.momentum_sweeps = 0
         self.history = xp.zeros(3 * N)
         self.conductance = xp.zeros(3 * N)
@@ -376,10 +377,8 @@ class GasSolver:
         self.momentum_sweeps = 1
         if mode == 1:
             return
-        if self._product is None:
-            self._product = xp.zeros_like(self.vel)
         out, coef, dims = self._product, self._coef, self.dims
-        u1 = self.vel_star.copy()
+        u1 = self.vel_star  # the products do not touch it
         upwind_product(be, n, coef=coef, x=u1, y=out, dims=dims)
         self.momentum_sweeps += 1
         rhs = self._const - out
@@ -394,7 +393,6 @@ class GasSolver:
         left = max(1, self.model.implicit_sweeps - 1)
         x, _, _ = gmres(product, rhs, xp, atol=atol, restart=min(20, left), max_products=left)
         u1 += x
-        xp.copyto(self.vel_star, u1)
 
     def _scalar_substeps(self, dt: float, rate: float) -> int:
         """Explicit scalar sub-steps in a semi-implicit gas step of ``dt`` [s]: Courant
