@@ -26,13 +26,25 @@ print(json.dumps(fn(get_backend("auto"), *json.loads(sys.argv[4]))))
 
 def run_on_backends(fn, *args, timeout: float = 300) -> tuple:
     """(CPU result, simulator result) of ``fn(be, *args)``; ``fn`` is a module-level
-    function of a test module, ``args`` JSON-serialisable."""
-    res = {}
+    function of a test module, ``args`` JSON-serialisable.
+
+    The two interpreters run at the same time (the simulator is one Python thread, the
+    CPU side mostly loads compiled kernels: on 2 cores this halves the wall time)."""
+    procs = {}
     for sim in ("0", "1"):
         env = dict(os.environ, NUMBA_ENABLE_CUDASIM=sim)
-        p = subprocess.run([sys.executable, "-c", _RUNNER, _TESTS, fn.__module__, fn.__name__,
-                            json.dumps(list(args))], env=env, capture_output=True, text=True,
-                           timeout=timeout)
-        assert p.returncode == 0, p.stderr[-3000:]
-        res[sim] = json.loads(p.stdout.strip().splitlines()[-1])
+        procs[sim] = subprocess.Popen([sys.executable, "-c", _RUNNER, _TESTS, fn.__module__, fn.__name__,
+                                       json.dumps(list(args))], env=env, stdout=subprocess.PIPE,
+                                      stderr=subprocess.PIPE, text=True)
+    res = {}
+    try:
+        for sim, p in procs.items():
+            out, err = p.communicate(timeout=timeout)
+            assert p.returncode == 0, err[-3000:]
+            res[sim] = json.loads(out.strip().splitlines()[-1])
+    finally:
+        for p in procs.values():
+            if p.poll() is None:
+                p.kill()
+                p.wait()
     return res["0"], res["1"]

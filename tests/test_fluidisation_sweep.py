@@ -1,14 +1,23 @@
 """Issue 4: a velocity sweep through a bed of particles shows the pressure-drop plateau
 at bed weight / area (3 %) and U_mf within 15 % of Wen & Yu (1966).
 
-The sweep runs the shipped case ``fluidisation/umf_sweep`` as it ships (2500 glass beads,
-1 mm, 1.55 s simulated, ~3 min on 2 cores).  It is deterministic on the CPU (every kernel
-index is computed independently; the reductions are NumPy's), so the numbers below are
-the numbers of every CI run: plateau -0.6 %, U_mf -0.4 % (validation/README.md).
-Tolerances: those of issue 4.  Why they hold with margin: the plateau is averaged over two
-0.4 s holds above U_mf (the bubbles' pressure fluctuations, +-5 % per 10 ms sample,
-average to < 1 % over 60 samples); U_mf from the Ergun-form fit over four fixed-bed
-steps, whose scatter (< 1 %) is far below 15 %.
+The test runs the shipped case ``fluidisation/umf_sweep`` (2500 glass beads, 1 mm) on a
+shortened schedule (CI time: 0.53 s simulated instead of 1.55 s, ~100 s on 2 cores
+instead of ~6-12 min): 0.12 s settling, the four fixed-bed steps 0.1 ... 0.4 m/s of
+0.04 s each (mean over the second half, 0.005 s samples), then one 0.25 s hold at
+0.9 m/s (1.7 U_mf).  The full sweep as the case ships is ``validation/fluidisation_sweep.py``
+(numbers in validation/README.md).  It is deterministic on the CPU (every kernel index is
+computed independently; the reductions are NumPy's), so the numbers below are those of
+every CI run.  Measured 2026-12-17 (main e0fa0f9), short schedule vs the full one:
+step means 14.87, 33.18, 54.57, 78.59 Pa vs 15.1, 33.4, 54.8, 78.8 Pa (the gas settles
+in a fixed bed within a few ms: the shorter steps change them by < 1.5 %); plateau
+-3.6 % vs -3.9 %; balance (gas + plate against the weight) +1.4 % vs +0.5 / -1.5 %;
+U_mf 0.550 vs 0.548 m/s (+2.6 % vs +2.2 % from Wen-Yu).
+Tolerances: those of issue 4 (the balance 3 %, the plateau 5 % since the bed-end fix,
+see the test).  Why they hold with margin: the hold is averaged from 0.1 s after its
+start over 30 samples (the bubbles' pressure fluctuations, +-5 % per sample, average to
+~1 %); U_mf from the Ergun-form fit over four fixed-bed steps, whose scatter (< 1 %) is
+far below 15 %.
 """
 from __future__ import annotations
 
@@ -57,6 +66,9 @@ def test_velocity_sweep_gives_the_plateau_and_umf(tmp_path):
     from granulab.simulation import Simulation
 
     case = load_case(CASES_DIR / "fluidisation" / "umf_sweep.toml")
+    case.run.end_time = 0.53  # the shortened schedule of the module docstring
+    case.run.output_interval = 0.005
+    case.gas.boundaries[0].schedule = [[0.12, 0.1], [0.16, 0.2], [0.20, 0.3], [0.24, 0.4], [0.28, 0.9]]
     case.output.vtk = False
     case.output.hdf5 = False
     case.output.report = False
@@ -70,9 +82,10 @@ def test_velocity_sweep_gives_the_plateau_and_umf(tmp_path):
     # -3.9 % since the bed-end fix (issue 16; validation/README.md): the first cell above the
     # distributor no longer gives its beads 1.5x the bed's pressure gradient, so beads of the
     # bottom layer rest partly on the plate in this 16 mm column (3-4 % of the weight, measured),
-    # as in a real column; its 5 % bound keeps the plateau a plateau.
+    # as in a real column; its 5 % bound keeps the plateau a plateau.  (Short schedule: -3.6 %.)
     assert abs(r["balance_error"]) < 0.03, r
     assert abs(r["plateau_error"]) < 0.05, r
     assert abs(r["u_mf_error"]) < 0.15, r
     # the fixed-bed branch rises with U: dp(0.1) < dp(0.2) < dp(0.3) < dp(0.4)
+    assert r["velocities"] == [0.1, 0.2, 0.3, 0.4, 0.9], r
     assert np.all(np.diff(r["bed_pressure_drop"][:4]) > 0), r
