@@ -138,3 +138,50 @@ def test_thermal_with_liquid_bridges_is_refused(tmp_path):
     with pytest.raises(CaseError, match=r"(?s)wet_thermal\.toml.*\[thermal\] with dem\.cohesion = \"liquid_bridge\""):
         Simulation(case, out_dir=tmp_path / "out")
     assert not (tmp_path / "out").exists()
+
+
+def test_thermal_update_after_a_resort_reads_each_particles_own_gas_fraction(tmp_path):
+    """Issue 17, on one process: the gas fraction at the particles of the last gas step
+    (``eps_p``, read by the transfer correlations at the next thermal update) is a
+    per-particle array of the state.  A neighbour-list re-sort between a gas step and
+    the next thermal update (every ``resort_every`` rebuilds) permutes every registered
+    per-particle array; ``eps_p`` held by the coupler outside the state (until issue 17)
+    stayed in the old row order, and the update gave each particle another particle's
+    gas fraction.  Here the rows are permuted after a gas step and the update is the
+    same, per particle id, to the bit, as without the permutation (conduction off: its
+    pair sums would run in another order); the control (eps_p left in the old rows)
+    shows the update depends on it."""
+    case = load_case(CASES / "top_spray" / "top_spray_thermal_small.toml")
+    case.particles[0].count = 300
+    case.thermal.conduction = False
+    case.output.report = case.output.vtk = False
+    sim = Simulation(case, out_dir=tmp_path / "out")
+    sim.run(until=60 * case.run.dt)  # gas steps at 0 and 50, a thermal update at 50
+    st, th, be = sim.state, sim.subsystem("thermal"), sim.backend
+    assert sim.coupler.gas_steps == 2 and st.step_count == 60
+    eps = np.array(be.to_host(st.eps_p))  # copies: on the CPU to_host returns the state's own array
+    assert np.ptp(eps) > 1e-3  # the gas fraction varies over the bed: a swap matters
+    names = ("temperature", "film_temperature", "liquid", "film_solids", "layer_mass", "radius")
+    saved = {k: np.array(v) for k, v in st.to_host().items()}
+    bank = np.array(be.to_host(th.bank))
+
+    def update(order=None, misalign=False):
+        st.load_host({k: v.copy() for k, v in saved.items()}, st.time, st.step_count,
+                     contacts_valid=False)
+        th.bank[...] = be.asarray(bank)
+        if order is not None:
+            st.permute(be.asarray(order))
+            if misalign:  # the coupler's array before issue 17: not permuted
+                st.eps_p[...] = be.asarray(eps)
+        th.update(th.interval * th.dt)
+        by_id = np.argsort(be.to_host(st.pid))
+        return {k: be.to_host(getattr(st, k))[by_id] for k in names}
+
+    ref = update()
+    order = np.random.default_rng(1).permutation(st.n)
+    assert np.count_nonzero(order != np.arange(st.n)) > 250
+    got = update(order)
+    for k in names:
+        assert np.array_equal(got[k], ref[k]), k
+    bad = update(order, misalign=True)
+    assert not np.array_equal(bad["temperature"], ref["temperature"])

@@ -75,8 +75,7 @@ class CFDDEMCoupler:
         self.rho_g = float(gas.model.gas.density)
         self.mu_g = float(gas.model.gas.viscosity)
         self._rho_gravity = tuple(self.rho_g * float(v) for v in gas.model.gravity)
-        state.add_gas_arrays()
-        self.eps_p = xp.ones(state.n)
+        state.add_gas_arrays()  # f_ext, u_gas, drag_beta, eps_p: per-particle arrays of the state
         self.next_gas_step = 0
         self.last_substeps = 0
         self.gas_steps = 0
@@ -98,10 +97,17 @@ class CFDDEMCoupler:
         eps = xp.clip(1.0 - solid * self._inv_open, self.settings.eps_min, 1.0)
         return xp.where(self._open, eps, 1.0)
 
+    @property
+    def eps_p(self):
+        """(N,) gas fraction at the particles of the last interpolation: the state's
+        ``eps_p`` (a per-particle array of the state, so that a re-sort, a pour or an
+        MPI migration moves it with its particle; held here until issue 17, it stayed in
+        the old row order after a re-sort and the thermal subsystem read another
+        particle's value)."""
+        return self.state.eps_p
+
     def _interpolate(self, update_beta: bool) -> None:
         st, xp = self.state, self.be.xp
-        if self.eps_p.shape[0] != st.n:
-            self.eps_p = xp.ones(st.n)
         g = self.gas
         eps = g.grid.interior(g.eps_new if g._eps_pending else g.eps_old).reshape(-1)
         if self._cell_fields is None or self._cell_fields[0] != g.step_count:
@@ -117,7 +123,7 @@ class CFDDEMCoupler:
             eps_cell=xp.ascontiguousarray(eps), u_cell=u, gradp_cell=gp, v=st.v, radius=st.radius,
             drag_id=self.drag_id, rho_g=self.rho_g, mu_g=self.mu_g, d_mean=float(self.d_mean),
             pressure_force=int(self.settings.pressure_force), update_beta=int(update_beta),
-            beta_p=st.drag_beta, u_gas=st.u_gas, f_ext=st.f_ext, eps_p=self.eps_p)
+            beta_p=st.drag_beta, u_gas=st.u_gas, f_ext=st.f_ext, eps_p=st.eps_p)
 
     def gas_cells(self):
         """(u (nx, ny, nz, 3) cell-centred gas velocity [m/s], grid origin (3,), spacing (3,)
@@ -193,7 +199,6 @@ class CFDDEMCoupler:
         """(arrays, meta) for a checkpoint: the gas state and the coupling clock."""
         gs = self.gas.state_dict()
         arrays = {f"gas_{k}": v for k, v in gs.items() if isinstance(v, np.ndarray)}
-        arrays["coupling_eps_p"] = self.be.to_host(self.eps_p)
         meta = {k: v for k, v in gs.items() if not isinstance(v, np.ndarray)}
         meta.update(next_gas_step=self.next_gas_step, gas_steps=self.gas_steps,
                     d_mean=self.d_mean, last_substeps=self.last_substeps)
@@ -203,7 +208,13 @@ class CFDDEMCoupler:
         gs = {k[4:]: v for k, v in arrays.items() if k.startswith("gas_")}
         gs.update({k: meta[k] for k in ("time", "step", "dt_prev", "rate")})
         self.gas.load_state_dict(gs)
-        self.eps_p = self.be.xp.asarray(arrays["coupling_eps_p"])
+        st = self.state
+        if "eps_p" not in arrays and "coupling_eps_p" in arrays:
+            # a checkpoint of granulab before issue 17 (eps_p held by the coupler, in the
+            # rows of the checkpointed state)
+            old = np.asarray(arrays["coupling_eps_p"], dtype=np.float64)
+            if old.shape == (st.n,):
+                st.eps_p[...] = self.be.xp.asarray(old)
         self.next_gas_step = int(meta["next_gas_step"])
         self.gas_steps = int(meta["gas_steps"])
         self.d_mean = float(meta["d_mean"])

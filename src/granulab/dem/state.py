@@ -10,6 +10,8 @@ f_ext           (N, 3)       with a gas only (:meth:`add_gas_arrays`): external 
 u_gas           (N, 3)       with a gas only: gas velocity at the particle [m/s]
 drag_beta       (N,)         with a gas only: drag coefficient beta_p [kg/s]: F_drag =
                              beta_p (u_gas - v), integrated implicitly in the kicks
+eps_p           (N,)         with a gas only: gas fraction at the particle [-] (of the last
+                             gas step; the drag and the thermal transfer correlations)
 radius          (N,)         [m] (polydisperse)
 mass, inertia   (N,)         [kg], [kg m^2] (solid sphere: 2/5 m r^2)
 material        (N,) int32   material index into the pair table
@@ -52,7 +54,8 @@ from .neighbors import NeighborList
 FIELDS_3 = ("x", "v", "w", "force", "torque")
 FIELDS_1 = ("radius", "mass", "inertia", "liquid", "temperature")
 # the gas-particle exchange arrays (:meth:`ParticleState.add_gas_arrays`)
-GAS_FIELDS = {"f_ext": (3,), "u_gas": (3,), "drag_beta": ()}
+GAS_FIELDS = {"f_ext": (3,), "u_gas": (3,), "drag_beta": (), "eps_p": ()}
+GAS_FILL = {"eps_p": 1.0}  # a particle the gas has not been interpolated to yet: clear gas
 FIELDS_INT = {"material": np.int32, "fixed": np.int8, "pid": np.int64}
 
 
@@ -97,12 +100,14 @@ class ParticleState:
                 "wall_tally", "slot_tri", "hist_m", "wall_near", *self._extra]
 
     def add_gas_arrays(self) -> None:
-        """Allocate f_ext, u_gas, drag_beta (zero) for a gas coupling: a DEM-only run does
-        not hold them (the kernels see empty arrays and skip those terms)."""
+        """Allocate f_ext, u_gas, drag_beta (zero) and eps_p (one) for a gas coupling: a
+        DEM-only run does not hold them (the kernels see empty arrays and skip those
+        terms).  Registered arrays: re-sorted, resized, migrated between MPI ranks and
+        checkpointed with the particles, so row i is always particle i's."""
         for name, shape in GAS_FIELDS.items():
             if name not in self._extra:
                 delattr(self, name)
-                self.add_array(name, shape)
+                self.add_array(name, shape, fill=GAS_FILL.get(name, 0.0))
 
     def add_array(self, name: str, shape: tuple[int, ...] = (), dtype=np.float64,
                   fill: float = 0.0) -> None:

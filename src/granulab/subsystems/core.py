@@ -246,6 +246,8 @@ class CouplingSubsystem(Subsystem):
         FieldSpec("u_gas", P, (3,), np.float64, "m/s", "gas velocity at the particle"),
         FieldSpec("drag_beta", P, (), np.float64, "kg/s", "drag coefficient beta_p: "
                   "F_drag = beta_p (u_gas - v), implicit in the kicks"),
+        FieldSpec("eps_p", P, (), np.float64, "-", "gas fraction at the particle (of the last "
+                  "gas step; the thermal transfer correlations read it)", fill=1.0),
     )
 
     def __init__(self, case, ctx: RunContext, gas):

@@ -264,8 +264,8 @@ class ThermalSubsystem(Subsystem):
         """Gas temperature and humidity at the particles with the coupling's void-fraction
         shares (:class:`~granulab.coupling.voidfraction.VoidFraction`, updated to the
         current positions; the same pieces then spread the particles' sources)."""
-        st, xp, cp, g = self.state, self.be.xp, self.coupler, self.gas
-        vf = cp.vf
+        st, xp, g = self.state, self.be.xp, self.gas
+        vf = self.coupler.vf
         # the pieces of the particles' positions now (the coupler recomputes its own at every
         # exchange, so this does not touch the momentum coupling, and a restart, which
         # rebuilds them from the restored positions, continues bit-identically)
@@ -275,7 +275,9 @@ class ThermalSubsystem(Subsystem):
         y_cell = g.grid.interior(g.humidity).reshape(-1)
         self.t_gas[...] = xp.sum(share * t_cell[vf.cell], axis=1)
         self.y_gas[...] = xp.sum(share * y_cell[vf.cell], axis=1)
-        eps_p = cp.eps_p if cp.eps_p.shape[0] == st.n else xp.ones(st.n)
+        # eps_p and u_gas of the last gas step: per-particle arrays of the state (row i is
+        # particle i's after a re-sort or a migration too)
+        eps_p = st.eps_p if st.eps_p.shape[0] == st.n else xp.ones(st.n)
         u_gas = st.u_gas if st.u_gas.shape[0] == st.n else self._zeros3
         return eps_p, u_gas
 
