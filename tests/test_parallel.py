@@ -153,20 +153,6 @@ def test_one_rank_layer_carries_history_and_checks_conservation():
         layer.rebuild_neighbors(local)
 
 
-def test_thermal_case_is_refused_with_file_and_key(tmp_path):
-    """A case with a subsystem the decomposition does not handle yet (here the default
-    case's [thermal]; its zone spray would run) is refused: a CaseError (exit code 2 from
-    the CLI) naming the file, the key and what is allowed, before anything is written."""
-    from granulab.errors import CaseError
-    from granulab.parallel.simulation import ParallelSimulation
-
-    case = Path(__file__).resolve().parents[1] / "src" / "granulab" / "cases" / "default.toml"
-    with pytest.raises(CaseError, match=r"default\.toml: \[thermal\] .*not supported under MPI "
-                                        r"yet .*allowed under mpirun: .*the continuous sprays"):
-        ParallelSimulation(case, out_dir=tmp_path / "out", comm=SelfComm())
-    assert not (tmp_path / "out").exists()
-
-
 def test_world_size_reads_the_launcher_environment(monkeypatch):
     """Outside mpirun: 1 (single-process runs stay on the unchanged path, mpi4py is not
     imported); under Open MPI or MPICH: their rank count."""
@@ -357,8 +343,6 @@ def test_mpi_resume_is_bit_identical_to_the_uninterrupted_decomposed_run(stopped
     compared = 0
     for k, va in a.arrays.items():
         va, vb = np.asarray(va), np.asarray(b.arrays[k])
-        if k == "coupling_eps_p":  # rank 0's local scratch (length: its owned + ghosts)
-            continue
         if va.ndim and va.shape[0] == 714 and not k.startswith(("nl_", "gas_")):
             va, vb = va[oa], vb[ob]
         assert va.dtype == vb.dtype and np.array_equal(va, vb), k

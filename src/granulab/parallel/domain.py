@@ -23,8 +23,9 @@ by all ranks together (:meth:`needs_rebuild`), :meth:`rebuild_neighbors`
 
 Particle count, mass and liquid are conserved exactly by construction (rows are moved,
 never recomputed); the count is checked at every rebuild, and with ``check=True`` every
-particle's mass against the start and its liquid against the rows it migrated with (a
-spray adds liquid between rebuilds), by id, to the bit.
+particle's id and mass against the start (the mass against the rows it migrated with
+when a layering growth changes it) and its liquid against the rows it migrated with (a
+spray or drying changes it between rebuilds), by id, to the bit.
 """
 from __future__ import annotations
 
@@ -138,6 +139,9 @@ class DecomposedDEMSolver(DEMSolver):
         #: cut placements (the first included) and owned particles sent to another rank
         self.rebalances = 0
         self.migrated = 0
+        #: the particles' masses change during the run (the thermal subsystem's layering
+        #: growth): the check compares them with the migrated rows, not the start
+        self.mass_changes = False
 
     # ------------------------------------------------------------------ setup
     def localize(self, full: ParticleState, into: ParticleState | None = None) -> ParticleState:
@@ -211,6 +215,38 @@ class DecomposedDEMSolver(DEMSolver):
             state.x[sl] = xp.asarray(b[:, 0:3])
             state.v[sl] = xp.asarray(b[:, 3:6])
             state.w[sl] = xp.asarray(b[:, 6:9])
+        self.timers["halo"] += _time.perf_counter() - t0
+
+    def exchange_fields(self, state: ParticleState, names) -> None:
+        """Collective: the owners send the per-particle arrays ``names`` (float64, any
+        trailing shape) of the particles that are ghosts elsewhere, as
+        :meth:`exchange_halo` does x, v, omega (the thermal subsystem: temperatures
+        before the conduction, sizes after a growth)."""
+        if not self._send and not self._recv:
+            return
+        from mpi4py import MPI
+
+        t0 = _time.perf_counter()
+        be, xp = self.be, self.be.xp
+        arrays = [be.to_host(getattr(state, k)) for k in names]
+        width = [int(np.prod(a.shape[1:])) for a in arrays]
+        reqs, bufs = [], {}
+        for r, sl in self._recv.items():
+            bufs[r] = np.empty((sl.stop - sl.start, sum(width)))
+            reqs.append(self.comm.Irecv(bufs[r], source=r, tag=12))
+        sends = []
+        for r, idx in self._send.items():
+            b = np.ascontiguousarray(np.concatenate(
+                [a[idx].reshape(len(idx), -1).astype(np.float64) for a in arrays], axis=1))
+            sends.append(b)
+            reqs.append(self.comm.Isend(b, dest=r, tag=12))
+        MPI.Request.Waitall(reqs)
+        for k, a in zip(names, arrays):
+            dev = getattr(state, k)
+            off = sum(width[:names.index(k)])
+            w = width[names.index(k)]
+            for r, sl in self._recv.items():
+                dev[sl] = xp.asarray(bufs[r][:, off:off + w].reshape((sl.stop - sl.start,) + a.shape[1:]))
         self.timers["halo"] += _time.perf_counter() - t0
 
     def needs_rebuild(self, state: ParticleState) -> bool:
@@ -314,12 +350,14 @@ class DecomposedDEMSolver(DEMSolver):
 
     def _check_conservation(self, own: Rows, before: Rows) -> None:
         """Every rebuild: the owned counts add up to the particles at the start.  With
-        ``check``: every particle is owned exactly once, with its own mass of the start
-        and its own liquid of just before this rebuild (``before``: the owned rows it
-        migrated; a spray changes the liquid between rebuilds, the migration must not),
-        by id, to the bit (allgathers of the owned ids, masses, liquids), so the totals
-        are conserved exactly (reported as math.fsum)."""
-        n0, pid0, mass0, _liquid0 = self._ref
+        ``check``: every particle is owned exactly once (the ids of the start), with its
+        own liquid of just before this rebuild (``before``: the owned rows it migrated; a
+        spray adds liquid and drying removes it between rebuilds, the migration must
+        not) and its mass of the start (of just before the rebuild with
+        :attr:`mass_changes`: a layering growth), by id, to the bit
+        (allgathers of the owned ids, masses, liquids), so the totals are conserved
+        exactly (reported as math.fsum)."""
+        n0, pid0, _mass0, _liquid0 = self._ref
         n = sum(self.comm.allgather(int(own["pid"].shape[0])))
         if n != n0:
             raise AssertionError(f"decomposition lost particles: {n} owned in all, {n0} at the start")
@@ -333,13 +371,16 @@ class DecomposedDEMSolver(DEMSolver):
                     np.concatenate(self.comm.allgather(rows["liquid"]))[order])
 
         pids, mass, liquid = by_id(own)
-        _, _, liquid1 = by_id(before)
+        _, mass1, liquid1 = by_id(before)
+        if not self.mass_changes:
+            mass1 = _mass0  # the particles' masses are those of the start
         bad = []
         if not np.array_equal(pids, pid0):
             bad.append("the owned particle ids are not those of the start, each once")
-        elif not np.array_equal(mass, mass0):
-            bad.append(f"total mass {math.fsum(mass)!r} kg, {math.fsum(mass0)!r} kg at the start "
-                       f"({int(np.count_nonzero(mass != mass0))} particle(s) changed)")
+        elif not np.array_equal(mass, mass1):
+            bad.append(f"total mass {math.fsum(mass)!r} kg, {math.fsum(mass1)!r} kg "
+                       f"{'before the migration' if self.mass_changes else 'at the start'} "
+                       f"({int(np.count_nonzero(mass != mass1))} particle(s) changed)")
         elif not np.array_equal(liquid, liquid1):
             bad.append(f"total liquid {math.fsum(liquid)!r} kg, {math.fsum(liquid1)!r} kg before "
                        f"the migration ({int(np.count_nonzero(liquid != liquid1))} particle(s) "

@@ -18,10 +18,10 @@ ranks, resumes the same way.  ``--from DIR[:TIME]`` (with ``--contacts``) builds
 mirror from another run as on one process.
 
 The continuous sprays (``zone``, ``nozzle_zone``, ``raycast``) act on each rank's owned
-particles with their global sums reduced over the ranks (:mod:`.spray`).  The analysis
-probes sample the gathered state on rank 0 (one gather per sample step).  Not supported
-yet under MPI (a clear error, exit code 2): the droplet spray, pour/outlets, wet contacts,
-the thermal subsystem, a GPU backend.
+particles with their global sums reduced over the ranks (:mod:`.spray`); so does the
+thermal subsystem (:mod:`.thermal`).  The analysis probes sample the gathered state on
+rank 0 (one gather per sample step).  Not supported yet under MPI (a clear error, exit
+code 2): the droplet spray, pour/outlets, wet contacts, a GPU backend.
 """
 from __future__ import annotations
 
@@ -39,6 +39,7 @@ from .decomposition import AXES
 from .domain import DecomposedDEMSolver, records_to_csr
 from .gas import OwnedVoidFraction
 from .spray import SprayRanks
+from .thermal import ThermalRanks
 
 log = logging.getLogger(__name__)
 
@@ -66,14 +67,13 @@ class ParallelSimulation(Simulation):
         par = self.case.parallel or ParallelSettings()
         keys = {"particle_flow": "pour/outlets",
                 "wet": "wet contacts (dem.cohesion = \"liquid_bridge\" / restitution_wet: bridges "
-                       "across the cut are not exchanged)",
-                "thermal": "thermal"}
+                       "across the cut are not exchanged)"}
         bad = [k for n, k in keys.items() if self.context.get(n) is not None]
         if bad:
             raise ParallelUnsupported(
                 f"case {self.case.case.name!r}: {' and '.join(bad)} not supported under MPI yet "
-                f"(allowed under mpirun: DEM, gas and coupling, the continuous sprays, probes; "
-                "run this case on one process)", key=bad[0], file=self.case.source)
+                "(allowed under mpirun: DEM, gas and coupling, the continuous sprays, thermal, "
+                "probes; run this case on one process)", key=bad[0], file=self.case.source)
         spray = self.subsystem("spray")
         if spray is not None and spray.spray.droplets:
             raise ParallelUnsupported(
@@ -101,6 +101,19 @@ class ParallelSimulation(Simulation):
             c.vf = OwnedVoidFraction(c.vf, comm, lambda: solver.n_own)
         self._spray = (SprayRanks(spray, comm, self.backend, self.local, lambda: solver.n_own)
                        if spray is not None else None)
+        thermal = self.subsystem("thermal")
+        self._thermal = None
+        if thermal is not None:
+            self._thermal = ThermalRanks(thermal, comm, solver, self.local, lambda: solver.n_own)
+            thermal.at_end = self._thermal_end
+            start = thermal.at_start
+
+            def thermal_start():
+                # the initial temperatures set on the local states, gathered everywhere
+                # before the ledgers (after this subsystem) open on the gathered state
+                start()
+                self.sync_mirror(everywhere=True)
+            thermal.at_start = thermal_start
         probes = self.subsystem("probes")
         if probes is not None and probes.every:
             probes.after_dem_step = self._sample_probes
@@ -173,14 +186,23 @@ class ParallelSimulation(Simulation):
     def _on_mirror(self):
         """The subsystems see the gathered state while rank 0 writes."""
         self.dem.state = self.mirror
-        if self._spray is not None:
-            self._spray.on_mirror(True)
+        for ranks in (self._spray, self._thermal):
+            if ranks is not None:
+                ranks.on_mirror(True)
         try:
             yield
         finally:
             self.dem.state = self.local
-            if self._spray is not None:
-                self._spray.on_mirror(False)
+            for ranks in (self._spray, self._thermal):
+                if ranks is not None:
+                    ranks.on_mirror(False)
+
+    def _thermal_end(self) -> None:
+        """Collective (the thermal subsystem's end of run): the suspension sprayed since
+        the last update booked on every rank, then the states gathered on every rank so
+        that the ledgers' end check reads the balances the bookings belong to."""
+        self._thermal.flush()
+        self.sync_mirror(everywhere=True)
 
     def _drain_spray(self) -> None:
         """Collective: the spray-zone passes of all ranks to rank 0's results.h5 before a
@@ -189,6 +211,8 @@ class ParallelSimulation(Simulation):
             self._spray.drain()
 
     def _write_output(self) -> None:
+        if self._thermal is not None:
+            self._thermal.flush()  # the stats row's booking of new spray, on every rank
         self._drain_spray()
         self.sync_mirror()
         if self.rank == 0:

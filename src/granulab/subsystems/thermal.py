@@ -157,6 +157,15 @@ class ThermalSubsystem(Subsystem):
             self.bank = xp.zeros((self.ncell, 2))
             self.gas.track_scalar_flows(T_REF)
         self._ledgers(ctx)
+        #: under MPI (:mod:`granulab.parallel.thermal`): the rows updated (the first
+        #: ``rows()``, a rank's owned particles; None: all), sums and maxima over the
+        #: ranks, a refresh of the ghosts' per-particle arrays, and ``skip_flush``: the
+        #: stats row's flush of new spray is done collectively before the gather
+        self.rows = None
+        self.over_ranks_sum = None
+        self.over_ranks_max = None
+        self.refresh_ghosts = None
+        self.skip_flush = False
 
     @classmethod
     def build(cls, case, ctx):
@@ -270,15 +279,17 @@ class ThermalSubsystem(Subsystem):
         # exchange, so this does not touch the momentum coupling, and a restart, which
         # rebuilds them from the restored positions, continues bit-identically)
         vf.update(st.x, st.radius)
-        share = vf.weight / xp.sum(vf.weight, axis=1, keepdims=True)
+        n = self._n
+        w, cell = (vf.weight, vf.cell) if n == st.n else (vf.weight[:n], vf.cell[:n])
+        share = w / xp.sum(w, axis=1, keepdims=True)
         t_cell = g.grid.interior(g.temperature).reshape(-1)
         y_cell = g.grid.interior(g.humidity).reshape(-1)
-        self.t_gas[...] = xp.sum(share * t_cell[vf.cell], axis=1)
-        self.y_gas[...] = xp.sum(share * y_cell[vf.cell], axis=1)
+        self.t_gas[...] = xp.sum(share * t_cell[cell], axis=1)
+        self.y_gas[...] = xp.sum(share * y_cell[cell], axis=1)
         # eps_p and u_gas of the last gas step: per-particle arrays of the state (row i is
         # particle i's after a re-sort or a migration too)
-        eps_p = st.eps_p if st.eps_p.shape[0] == st.n else xp.ones(st.n)
-        u_gas = st.u_gas if st.u_gas.shape[0] == st.n else self._zeros3
+        eps_p = st.eps_p[:n] if st.eps_p.shape[0] == st.n else xp.ones(n)
+        u_gas = st.u_gas[:n] if st.u_gas.shape[0] == st.n else self._zeros3
         return eps_p, u_gas
 
     def _conduction(self) -> None:
@@ -288,13 +299,17 @@ class ThermalSubsystem(Subsystem):
         self.q_wall[...] = 0.0
         if not self.th.conduction or nl.start.shape[0] != st.n + 1:
             return
+        if self.refresh_ghosts is not None:  # the partners' temperatures now
+            self.refresh_ghosts(("temperature",))
         m = int(nl.j.shape[0])
         if getattr(self, "_q_pair", None) is None or self._q_pair.shape[0] != m:
             self._q_pair = be.xp.zeros(m)
-        cond.pair_heat_body(be, st.n, start=nl.start, nbr_j=nl.j, touch=nl.touch, x=st.x,
+        # the first _n rows (all, or a rank's owned ones): their pairs (an owned row's
+        # partners in the half list are owned rows or its ghosts) and incoming shares
+        cond.pair_heat_body(be, self._n, start=nl.start, nbr_j=nl.j, touch=nl.touch, x=st.x,
                             radius=st.radius, temperature=st.temperature, k_eff=self.k_eff,
                             q_pair=self._q_pair)
-        cond.gather_heat_body(be, st.n, start=nl.start, in_start=nl.in_start, in_k=nl.in_k,
+        cond.gather_heat_body(be, self._n, start=nl.start, in_start=nl.in_start, in_k=nl.in_k,
                               q_pair=self._q_pair, wall_tally=st.wall_tally, material=st.material,
                               radius=st.radius, temperature=st.temperature,
                               e_star_wall=self.e_star_wall, k_eff_wall=self.k_eff_wall,
@@ -304,8 +319,8 @@ class ThermalSubsystem(Subsystem):
     def update(self, interval: float) -> None:
         """Advance every particle by ``interval`` [s] (0: book new spray and pour only)."""
         st, be, xp = self.state, self.be, self.be.xp
-        n = st.n
-        if n == 0:
+        n = st.n if self.rows is None else self.rows()
+        if n == 0 and self.over_ranks_sum is None:
             return
         self._ensure(n)
         gas_on = 0
@@ -324,8 +339,13 @@ class ThermalSubsystem(Subsystem):
         if interval > 0.0 and self.walls_on:
             self.out[:, film.OUT_E_WALL] = self.q_wall * interval
         tot = be.to_host(xp.sum(self.out, axis=0))
+        if self.over_ranks_sum is not None:
+            tot = self.over_ranks_sum(tot)
         if gas_on:
-            self.bank += self.coupler.vf.distribute(self.out[:, :2])
+            src = self.out[:, :2]
+            if n != st.n:  # the ghosts' rows give nothing (their owners' do)
+                src = xp.concatenate([src, xp.zeros((st.n - n, 2))])
+            self.bank += self.coupler.vf.distribute(src)
         self.energy.book("sprayed", tot[film.OUT_E_SPRAY])
         self.water.book("sprayed", tot[film.OUT_W_SPRAY])
         self.solids.book("sprayed", tot[film.OUT_S_SPRAY])
@@ -337,7 +357,10 @@ class ThermalSubsystem(Subsystem):
             self.liquid.book("evaporated", tot[film.OUT_W_GAS])
             self.liquid.book("suspension_solids", tot[film.OUT_S_SPRAY])
         if tot[film.OUT_GROWTH] > 0.0:
-            self._watch_skin(float(xp.max(self.out[:, film.OUT_GROWTH])))
+            grown = float(xp.max(self.out[:, film.OUT_GROWTH])) if n else 0.0
+            self._watch_skin(grown if self.over_ranks_max is None else self.over_ranks_max(grown))
+            if self.refresh_ghosts is not None:  # the grown partners' sizes for the contacts
+                self.refresh_ghosts(("radius", "mass", "inertia"))
 
     def _watch_skin(self, grown: float) -> None:
         """Invalidate the neighbour list once the radii grew by more than ``skin_fraction``
@@ -382,7 +405,8 @@ class ThermalSubsystem(Subsystem):
         self.update(0.0)
 
     def stats(self) -> dict[str, float]:
-        self.update(0.0)  # book the suspension sprayed since the last update
+        if not self.skip_flush:
+            self.update(0.0)  # book the suspension sprayed since the last update
         st, xp = self.state, self.be.xp
         if not st.n:
             return {}
