@@ -1,6 +1,9 @@
 """Kernel launches bind their arguments by name: a missing, unknown or positional
-argument is an error at launch, before anything compiles or runs."""
+argument is an error at launch, before anything compiles or runs.  Compiles take turns
+between the processes sharing a kernel cache."""
 from __future__ import annotations
+
+import contextlib
 
 import numpy as np
 import pytest
@@ -68,3 +71,32 @@ def test_every_launch_in_the_package_names_its_arguments():
                 if name in kernels and len(node.args) > 2:
                     calls.append(f"{p.name}:{node.lineno} {name}")
     assert not calls, calls
+
+
+def test_compiles_take_turns_through_the_cache_lock(monkeypatch):
+    """Processes sharing a kernel cache (the MPI ranks) compile in turn: numba's compile
+    path -- argument types without machine code yet: a compile or a cache load -- runs
+    holding the wrapper's lock file in the cache folder, so the other ranks then load
+    what the first saved; a call of known types does not touch the lock.  (Issue 17: 2 ranks compiling
+    every kernel at once took 189 s on a cold cache, one process 98 s.)"""
+    from granulab.backend import launcher
+
+    turns = []
+    real = launcher._compile_turn
+
+    @contextlib.contextmanager
+    def counted(name):
+        turns.append(launcher._cache_root() / "locks" / f"{name}.lock")
+        with real(name):
+            yield
+
+    monkeypatch.setattr(launcher, "_compile_turn", counted)
+    x, y, out = np.arange(4.0), np.ones(4), np.zeros(4)
+    _axpy_body(BE, 4, a=1.0, x=x, y=y, out=out, serial=True)
+    n = len(turns)
+    _axpy_body(BE, 4, a=1.0, x=x, y=y, out=out, serial=True)
+    assert len(turns) == n  # known types: no lock
+    xi = np.arange(4, dtype=np.int32)
+    _axpy_body(BE, 4, a=1.0, x=xi, y=y, out=out, serial=True)  # new types: in turn
+    assert len(turns) == n + 1 and turns[-1].is_file() and "_axpy_body" in turns[-1].name
+    np.testing.assert_array_equal(out, xi + 1.0)
