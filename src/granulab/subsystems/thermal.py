@@ -297,10 +297,12 @@ class ThermalSubsystem(Subsystem):
         nl = st.contacts
         self.q_cond[...] = 0.0
         self.q_wall[...] = 0.0
-        if not self.th.conduction or nl.start.shape[0] != st.n + 1:
+        if not self.th.conduction:
             return
-        if self.refresh_ghosts is not None:  # the partners' temperatures now
+        if self.refresh_ghosts is not None:  # the partners' temperatures now (on every rank)
             self.refresh_ghosts(("temperature",))
+        if nl.start.shape[0] != st.n + 1:
+            return
         m = int(nl.j.shape[0])
         if getattr(self, "_q_pair", None) is None or self._q_pair.shape[0] != m:
             self._q_pair = be.xp.zeros(m)
@@ -317,7 +319,8 @@ class ThermalSubsystem(Subsystem):
                               q_wall=self.q_wall)
 
     def update(self, interval: float) -> None:
-        """Advance every particle by ``interval`` [s] (0: book new spray and pour only)."""
+        """Advance every particle by ``interval`` [s] (0: book new spray and pour only);
+        under MPI a rank's owned particles, collectively (every rank calls it)."""
         st, be, xp = self.state, self.be, self.be.xp
         n = st.n if self.rows is None else self.rows()
         if n == 0 and self.over_ranks_sum is None:
