@@ -153,6 +153,25 @@ def test_one_rank_layer_carries_history_and_checks_conservation():
         layer.rebuild_neighbors(local)
 
 
+def test_wet_case_is_refused_with_file_and_key(tmp_path):
+    """A case with a subsystem the decomposition does not handle yet (here liquid
+    bridges: bridges across a cut are not exchanged) is refused: a CaseError (exit code
+    2 from the CLI) naming the file, the key and what is allowed (the thermal subsystem
+    is, since issue 17), before anything is written."""
+    from granulab.config import load_case
+    from granulab.errors import CaseError
+    from granulab.parallel.simulation import ParallelSimulation
+
+    case = load_case(Path(__file__).resolve().parents[1] / "src" / "granulab" / "cases" / "rotor"
+                     / "rotor_small_wet.toml")
+    for blk in case.particles:
+        blk.count = 50
+    with pytest.raises(CaseError, match=r"(?s)rotor_small_wet\.toml.*wet contacts .*not supported "
+                                        r"under MPI yet .*allowed under mpirun: .*sprays, thermal"):
+        ParallelSimulation(case, out_dir=tmp_path / "out", comm=SelfComm())
+    assert not (tmp_path / "out").exists()
+
+
 def test_world_size_reads_the_launcher_environment(monkeypatch):
     """Outside mpirun: 1 (single-process runs stay on the unchanged path, mpi4py is not
     imported); under Open MPI or MPICH: their rank count."""
