@@ -165,6 +165,36 @@ class ParticleState:
             self.pid[sl] = xp.asarray(np.asarray(new["pids"], dtype=np.int64))
         self.contacts.valid = False
 
+    def new_rows(self, new: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """Host rows of every per-particle array for the particles ``new`` (as
+        :meth:`resize` takes them), with the values :meth:`resize` gives the appended
+        rows: fill values, then position, radius, mass, inertia, material, velocity,
+        id (the MPI layer inserts a pour's particles as rows of the rank that owns
+        them, :mod:`granulab.parallel.flow`)."""
+        r = np.asarray(new["radii"], dtype=np.float64)
+        k = r.shape[0]
+        rows = {}
+        for name in self.particle_array_names():
+            a = getattr(self, name)
+            pad = np.zeros((k,) + tuple(a.shape[1:]), dtype=a.dtype)
+            if name in ("slot_tri", "slot_wall"):
+                pad[...] = -1
+            elif name in self._extra and self._extra[name][2] != 0:
+                pad[...] = self._extra[name][2]
+            rows[name] = pad
+        rho = np.broadcast_to(np.asarray(new["density"], dtype=np.float64), r.shape)
+        m = rho * 4.0 / 3.0 * np.pi * r ** 3
+        rows["x"][...] = np.asarray(new["positions"], dtype=np.float64).reshape(k, 3)
+        rows["radius"][...] = r
+        rows["mass"][...] = m
+        rows["inertia"][...] = 0.4 * m * r ** 2
+        if "material" in new:
+            rows["material"][...] = np.asarray(new["material"], dtype=np.int32)
+        if "velocities" in new:
+            rows["v"][...] = np.asarray(new["velocities"], dtype=np.float64).reshape(k, 3)
+        rows["pid"][...] = np.asarray(new["pids"], dtype=np.int64)
+        return rows
+
     def set_particles(self, positions, radii, density, material=None, velocities=None,
                       pids=None) -> None:
         """Fill from host arrays: positions (N,3) [m], radii (N,) [m], density (N,) or

@@ -32,6 +32,7 @@ from __future__ import annotations
 import logging
 import math
 import time as _time
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -42,6 +43,18 @@ from .decomposition import ghost_mask, imbalance, owner_rank, quantile_cuts
 log = logging.getLogger(__name__)
 
 Rows = dict  # name -> host array with the particle index first
+
+
+@dataclass
+class FlowEdit:
+    """The particles a pour / outlet step removes and adds (the same ``removed`` and
+    ``new`` on every rank): ``gone`` (n_own,) bool, this rank's owned rows removed;
+    ``removed`` (k,) int64, the ids removed on all ranks; ``new`` the new particles'
+    rows (:meth:`~granulab.dem.state.ParticleState.new_rows`, every array) or None."""
+
+    gone: np.ndarray
+    removed: np.ndarray
+    new: Rows | None = None
 
 
 def take(rows: Rows, idx) -> Rows:
@@ -142,6 +155,9 @@ class DecomposedDEMSolver(DEMSolver):
         #: the particles' masses change during the run (the thermal subsystem's layering
         #: growth): the check compares them with the migrated rows, not the start
         self.mass_changes = False
+        #: particles poured in and removed by outlets (:meth:`rebuild_neighbors` ``edit``)
+        self.inserted = 0
+        self.removed = 0
 
     # ------------------------------------------------------------------ setup
     def localize(self, full: ParticleState, into: ParticleState | None = None) -> ParticleState:
@@ -258,8 +274,14 @@ class DecomposedDEMSolver(DEMSolver):
         return any(self.comm.allgather(bool(mine)))
 
     # ------------------------------------------------------------------ rebuild
-    def rebuild_neighbors(self, state: ParticleState) -> None:
-        """Migrate, rebalance, new ghosts, then the solver's own rebuild (module doc)."""
+    def rebuild_neighbors(self, state: ParticleState, edit: FlowEdit | None = None) -> None:
+        """Migrate, rebalance, new ghosts, then the solver's own rebuild (module doc).
+
+        ``edit``: the pour / outlet changes of this step (:class:`FlowEdit`, collective:
+        every rank passes one): its removed owned rows are dropped and the new particles
+        join the rows of the rank whose slab holds them before the migration, so the
+        ghosts of a removed particle are gone on every rank after this call and the new
+        particles have their ghosts; the conservation check counts them."""
         t0 = _time.perf_counter()
         comm, size, rank, be = self.comm, self.size, self.rank, self.be
         names = state.particle_array_names()
@@ -270,6 +292,8 @@ class DecomposedDEMSolver(DEMSolver):
         rec = pair_records(be.to_host(nl.start), be.to_host(nl.j), be.to_host(nl.hist),
                            be.to_host(nl.touch), host["pid"], responsible, host["x"][:, self.axis])
         own = take(host, slice(0, n_own))
+        if edit is not None:
+            own = self._apply_edit(own, edit)
         r_max = max(comm.allgather(float(own["radius"].max()) if n_own else 0.0))
         self.cutoff = 2.0 * r_max + self.reach + nl.skin
         ax = self.axis
@@ -330,6 +354,35 @@ class DecomposedDEMSolver(DEMSolver):
         super().rebuild_neighbors(state)
         self.timers["migration"] += _time.perf_counter() - t0
 
+    def _apply_edit(self, own: Rows, edit: FlowEdit) -> Rows:
+        """The owned rows less the removed ones, plus the new particles in this rank's
+        slab (all on rank 0 before the first cuts: the migration places them); the
+        reference of the conservation check (count, ids, masses, liquids) updated by the
+        removed ids and the new rows (the same on every rank)."""
+        own = take(own, ~edit.gone)
+        new = edit.new
+        k = 0 if new is None else int(new["pid"].shape[0])
+        if k:
+            mine = (owner_rank(new["x"][:, self.axis], self.cuts) == self.rank if self.cuts is not None
+                    else np.full(k, self.rank == 0))
+            own = concat([own, take(new, mine)])
+        n0, pid0, mass0, liquid0 = self._ref
+        keep = ~np.isin(pid0, edit.removed)
+        if k:
+            pid1 = np.concatenate([pid0[keep], new["pid"]])
+            order = np.argsort(pid1, kind="stable")
+            self._ref = (n0 - int(edit.removed.shape[0]) + k, pid1[order],
+                         np.concatenate([mass0[keep], new["mass"]])[order],
+                         np.concatenate([liquid0[keep], new["liquid"]])[order])
+        else:
+            self._ref = (n0 - int(edit.removed.shape[0]), pid0[keep], mass0[keep], liquid0[keep])
+        if self._ref[0] != self._ref[1].shape[0]:
+            raise AssertionError(f"pour/outlets: {self._ref[1].shape[0]} particle ids for a count "
+                                 f"of {self._ref[0]} (removed ids not all present)")
+        self.inserted += k
+        self.removed += int(edit.removed.shape[0])
+        return own
+
     def _refreshed_pending(self, own: Rows, coord: np.ndarray) -> dict:
         """Collective: the pair records taken at :meth:`localize`, their two particles'
         coordinates ``ca``, ``cb`` set to where the particles are now.  The records go to
@@ -343,6 +396,9 @@ class DecomposedDEMSolver(DEMSolver):
         cs = np.concatenate(self.comm.allgather(np.ascontiguousarray(coord)))
         order = np.argsort(pids, kind="stable")
         sp, sc = pids[order], cs[order]
+        present = np.isin(rec["pa"], sp) & np.isin(rec["pb"], sp)  # an outlet removed some
+        if not present.all():
+            rec = take(rec, present)
         if rec["pa"].size:
             rec["ca"] = sc[np.searchsorted(sp, rec["pa"])]
             rec["cb"] = sc[np.searchsorted(sp, rec["pb"])]
@@ -360,7 +416,9 @@ class DecomposedDEMSolver(DEMSolver):
         n0, pid0, _mass0, _liquid0 = self._ref
         n = sum(self.comm.allgather(int(own["pid"].shape[0])))
         if n != n0:
-            raise AssertionError(f"decomposition lost particles: {n} owned in all, {n0} at the start")
+            raise AssertionError(f"decomposition lost particles: {n} owned in all, {n0} at the start"
+                                 + (f" + {self.inserted} poured - {self.removed} removed"
+                                    if self.inserted or self.removed else ""))
         if not self.check:
             return
 

@@ -20,8 +20,10 @@ mirror from another run as on one process.
 The continuous sprays (``zone``, ``nozzle_zone``, ``raycast``) act on each rank's owned
 particles with their global sums reduced over the ranks (:mod:`.spray`); so does the
 thermal subsystem (:mod:`.thermal`).  The analysis probes sample the gathered state on
-rank 0 (one gather per sample step).  Not supported yet under MPI (a clear error, exit
-code 2): the droplet spray, pour/outlets, wet contacts, a GPU backend.
+rank 0 (one gather per sample step).  Pour / outlets insert and remove particles on
+their owners' ranks (:mod:`.flow`): the mirror then takes the gathered rows in id order.
+Not supported yet under MPI (a clear error, exit code 2): the droplet spray, wet
+contacts, a GPU backend.
 """
 from __future__ import annotations
 
@@ -37,6 +39,7 @@ from ..io import atomic_write_text
 from ..simulation import RunSummary, Simulation
 from .decomposition import AXES
 from .domain import DecomposedDEMSolver, records_to_csr
+from .flow import FlowRanks
 from .gas import OwnedVoidFraction
 from .spray import SprayRanks
 from .thermal import ThermalRanks
@@ -65,15 +68,14 @@ class ParallelSimulation(Simulation):
         self._stop_flag = False
         super().__init__(case, out_dir=out_dir, device=device, resume=resume)
         par = self.case.parallel or ParallelSettings()
-        keys = {"particle_flow": "pour/outlets",
-                "wet": "wet contacts (dem.cohesion = \"liquid_bridge\" / restitution_wet: bridges "
+        keys = {"wet": "wet contacts (dem.cohesion = \"liquid_bridge\" / restitution_wet: bridges "
                        "across the cut are not exchanged)"}
         bad = [k for n, k in keys.items() if self.context.get(n) is not None]
         if bad:
             raise ParallelUnsupported(
                 f"case {self.case.case.name!r}: {' and '.join(bad)} not supported under MPI yet "
                 "(allowed under mpirun: DEM, gas and coupling, the continuous sprays, thermal, "
-                "probes; run this case on one process)", key=bad[0], file=self.case.source)
+                "pour/outlets, probes; run this case on one process)", key=bad[0], file=self.case.source)
         spray = self.subsystem("spray")
         if spray is not None and spray.spray.droplets:
             raise ParallelUnsupported(
@@ -114,6 +116,9 @@ class ParallelSimulation(Simulation):
                 start()
                 self.sync_mirror(everywhere=True)
             thermal.at_start = thermal_start
+        flow = self.subsystem("particle_flow")
+        self._flow = (FlowRanks(flow, comm, solver, self.local, lambda: solver.n_own)
+                      if flow is not None else None)
         probes = self.subsystem("probes")
         if probes is not None and probes.every:
             probes.after_dem_step = self._sample_probes
@@ -161,7 +166,10 @@ class ParallelSimulation(Simulation):
         m, xp = self.mirror, self.backend.xp
         at = self._mirror_rows
         if not np.array_equal(rows["pid"], self._mirror_pid[at]):
-            raise AssertionError("gathered particle ids differ from the case's")
+            if self._flow is None:
+                raise AssertionError("gathered particle ids differ from the case's")
+            self._reload_mirror(rows, rec)
+            return
         for k, v in rows.items():
             a = self.backend.to_host(getattr(m, k)).copy()
             a[at] = v
@@ -171,6 +179,18 @@ class ParallelSimulation(Simulation):
         m.contacts.rebuilds = self.local.contacts.rebuilds
         m.time = self.local.time
         m.step_count = self.local.step_count
+
+    def _reload_mirror(self, rows, rec) -> None:
+        """Pour / outlets changed the particles: the mirror becomes the gathered rows (in
+        id order) with the pairs' history (a half list marked for rebuild)."""
+        m = self.mirror
+        d = dict(rows)
+        start, j, hist, touch = records_to_csr(rec, rows["pid"])
+        d.update(nl_start=start, nl_j=j, nl_hist=hist, nl_touch=touch, nl_x_ref=rows["x"].copy())
+        m.load_host(d, self.local.time, self.local.step_count, contacts_valid=False)
+        m.contacts.rebuilds = self.local.contacts.rebuilds
+        self._mirror_pid = rows["pid"].copy()
+        self._mirror_rows = np.arange(self._mirror_pid.shape[0])
 
     def _relocalize(self) -> None:
         """Every rank: the local state again from the (replicated) mirror: even blocks,
@@ -275,6 +295,7 @@ class ParallelSimulation(Simulation):
                 "cuts": [float(c) for c in cuts[1:-1]] if cuts is not None else [],
                 "ghost_cutoff": s.cutoff, "rebalance_threshold": s.rebalance,
                 "rebalances": s.rebalances, "rebuilds": self.local.contacts.rebuilds,
+                "inserted": s.inserted, "removed": s.removed,
                 "gas": "replicated" if self.coupler is not None else "none",
                 "per_rank": ranks}
 
