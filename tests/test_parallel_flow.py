@@ -106,17 +106,17 @@ def _final(d: Path):
                 if np.ndim(v) and np.shape(v)[0] == n and not k.startswith(("nl_", "gas_"))}
 
 
-#: stats.csv columns of the DEM row (its header is the first row's: "time,particles"
-#: only, the run starting empty): time, particles, kinetic_energy, mean_speed,
-#: max_speed, bed_height, mean_z, contacts, collisions, inserted[feed],
-#: removed[discharge], ...
-COLUMNS = {"time": 0, "particles": 1, "inserted[feed]": 9, "removed[discharge]": 10}
+COLUMNS = ("time", "particles", "inserted[feed]", "removed[discharge]")
 
 
 def _stats(d: Path) -> dict:
-    rows = [ln.split(",") for ln in (d / "stats.csv").read_text().splitlines()[1:]]
-    rows = [r for r in rows if len(r) > 10]
-    return {k: np.array([float(r[i]) for r in rows]) for k, i in COLUMNS.items()}
+    """The stats.csv columns above, from the rows once the first particle is poured (the
+    run starts empty: the first row has no DEM columns)."""
+    from granulab.results import _read_stats_csv
+
+    cols = _read_stats_csv(d / "stats.csv")
+    poured = ~np.isnan(cols["inserted[feed]"])
+    return {k: cols[k][poured] for k in COLUMNS}
 
 
 @pytest.fixture(scope="module")

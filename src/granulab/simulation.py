@@ -49,6 +49,30 @@ from .subsystems.fields import (catalogue_json, checkpoint_exclusions, particle_
 log = logging.getLogger(__name__)
 
 
+
+def _stats_csv_with_row(text: str, row: Mapping[str, float]) -> str:
+    """``stats.csv`` text with ``row`` appended (10 significant digits).  The columns are
+    the union in order of appearance, as in results.h5's series: a column that appears
+    later (the DEM's columns of a bed that starts empty and is poured, a subsystem's
+    columns once its first particle is there) is added to the header, the earlier rows'
+    cells left empty, and a row without some column leaves that cell empty (both read
+    back as NaN, :func:`granulab.results._read_stats_csv`), so every row has the header's
+    columns."""
+    rows = list(csv.reader(text.splitlines())) if text else []
+    header = rows[0] if rows else []
+    added = [k for k in row if k not in header]
+    buf = _io.StringIO()
+    w = csv.writer(buf)
+    if added:
+        header = header + added
+        w.writerow(header)
+        w.writerows(r + [""] * (len(header) - len(r)) for r in rows[1:] if r)
+    else:
+        buf.write(text)
+    w.writerow([f"{row[k]:.10g}" if k in row else "" for k in header])
+    return buf.getvalue()
+
+
 @dataclass
 class RunSummary:
     """What a run did (returned by :meth:`Simulation.run`)."""
@@ -187,14 +211,7 @@ class Simulation:
         st = self.state
         row = self.stats()
         path = self.out_dir / "stats.csv"
-        new = not path.exists()
-        text = "" if new else path.read_text()
-        buf = _io.StringIO()
-        w = csv.writer(buf)
-        if new:
-            w.writerow(list(row))
-        w.writerow([f"{v:.10g}" for v in row.values()])
-        atomic_write_text(path, text + buf.getvalue())
+        atomic_write_text(path, _stats_csv_with_row(path.read_text() if path.exists() else "", row))
         if self._store is not None:
             self._store.append_series("dem", st.time, {k: v for k, v in row.items() if k != "time"})
         fields = self.particle_fields
