@@ -161,7 +161,6 @@ def _write_case(d: Path) -> Path:
     return d / "case.toml"
 
 
-
 def _mpi(d: Path, *args: str, n: int = 2, code: int = 0) -> subprocess.CompletedProcess:
     r = subprocess.run([*_launcher(), "-n", str(n), *GRANULAB, *args], cwd=d, env=_env(),
                        capture_output=True, text=True, timeout=300)
@@ -174,4 +173,25 @@ def _serial(d: Path, *args: str) -> None:
                        timeout=300)
     assert r.returncode == 0, r.stdout + r.stderr
 
+
+def _final(d: Path, step: int | None = None):
+    """(checkpoint, its per-particle arrays sorted by particle id) of the checkpoint at
+    ``step`` (default the last) in the results directory ``d``; the neighbour-list and gas
+    arrays left out."""
+    from granulab.io import load_latest_checkpoint
+    from granulab.io.checkpoint import list_checkpoints, load_checkpoint
+
+    ck = (load_latest_checkpoint(d) if step is None
+          else load_checkpoint(dict(list_checkpoints(d))[step]))
+    order = np.argsort(ck.arrays["pid"])
+    return ck, {k: np.asarray(v)[order] for k, v in ck.arrays.items()
+                if np.ndim(v) and np.shape(v)[0] == len(order) and not k.startswith(("nl_", "gas_"))}
+
+
+def _series(d: Path, name: str) -> dict:
+    """The results.h5 series ``name`` of the results directory ``d``."""
+    from granulab.io import ResultsStore
+
+    with ResultsStore(d / "results.h5", "r") as s:
+        return s.read_series(name)
 

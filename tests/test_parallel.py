@@ -19,7 +19,7 @@ import pytest
 from granulab.parallel import world_size
 from granulab.parallel.decomposition import ghost_mask, imbalance, owner_rank, quantile_cuts
 from granulab.parallel.domain import pair_records, records_to_csr
-from mpi_setup import GRANULAB, _env, _launcher, _mpi, _serial, _write_case
+from mpi_setup import GRANULAB, _env, _final, _launcher, _mpi, _serial, _write_case
 
 
 # ---------------------------------------------------------------------- pure pieces
@@ -199,15 +199,6 @@ def runs(tmp_path_factory):
                          capture_output=True, text=True, timeout=300)
     assert par.returncode == 0, par.stdout + par.stderr
     return d
-
-
-def _final(d: Path):
-    from granulab.io import load_latest_checkpoint
-
-    ck = load_latest_checkpoint(d)
-    order = np.argsort(ck.arrays["pid"])
-    return ck, {k: np.asarray(v)[order] for k, v in ck.arrays.items()
-                if np.ndim(v) and np.shape(v)[0] == len(order) and not k.startswith(("nl_", "gas_"))}
 
 
 def test_decomposed_run_conserves_count_mass_liquid_exactly(runs):

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mpi_setup import GRANULAB, _env, _mpi
+from mpi_setup import GRANULAB, _env, _final, _mpi
 
 CASE = """
 [case]
@@ -94,16 +94,6 @@ report = false
 axis = "z"
 check = true
 """
-
-
-def _final(d: Path):
-    from granulab.io import load_latest_checkpoint
-
-    ck = load_latest_checkpoint(d)
-    order = np.argsort(ck.arrays["pid"])
-    n = len(order)
-    return ck, {k: np.asarray(v)[order] for k, v in ck.arrays.items()
-                if np.ndim(v) and np.shape(v)[0] == n and not k.startswith(("nl_", "gas_"))}
 
 
 COLUMNS = ("time", "particles", "inserted[feed]", "removed[discharge]")

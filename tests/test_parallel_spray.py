@@ -12,7 +12,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mpi_setup import _mpi, _serial, _write_case
+from mpi_setup import _final as _state
+from mpi_setup import _mpi, _serial, _series, _write_case
 
 SPRAY = """
 [spray]
@@ -48,25 +49,6 @@ def sprayed(tmp_path_factory):
         _mpi(d, "run", str(case), "--out", str(d / "par"),
              *(() if model == "zone" else ("--until", "0.0025")))
     return root
-
-
-def _state(d: Path, step: int | None = None):
-    """Per-particle arrays (by id) of the checkpoint at ``step`` (default the last)."""
-    from granulab.io import load_latest_checkpoint
-    from granulab.io.checkpoint import list_checkpoints, load_checkpoint
-
-    ck = (load_latest_checkpoint(d) if step is None
-          else load_checkpoint(dict(list_checkpoints(d))[step]))
-    order = np.argsort(ck.arrays["pid"])
-    return ck, {k: np.asarray(v)[order] for k, v in ck.arrays.items()
-                if np.ndim(v) and np.shape(v)[0] == len(order) and not k.startswith(("nl_", "gas_"))}
-
-
-def _series(d: Path, name: str) -> dict:
-    from granulab.io import ResultsStore
-
-    with ResultsStore(d / "results.h5", "r") as s:
-        return s.read_series(name)
 
 
 def _passes(d: Path) -> dict:

@@ -17,7 +17,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mpi_setup import _mpi, _serial
+from mpi_setup import _final as _state
+from mpi_setup import _mpi, _serial, _series
 
 CASE = Path(__file__).resolve().parents[1] / "src" / "granulab" / "cases" / "top_spray" / \
     "top_spray_thermal_small.toml"
@@ -62,22 +63,6 @@ def heated(tmp_path_factory):
     _serial(root, "run", str(case), "--out", str(root / "serial"))
     _mpi(root, "run", str(case), "--out", str(root / "par"))
     return root
-
-
-def _state(d: Path):
-    from granulab.io import load_latest_checkpoint
-
-    ck = load_latest_checkpoint(d)
-    order = np.argsort(ck.arrays["pid"])
-    return ck, {k: np.asarray(v)[order] for k, v in ck.arrays.items()
-                if np.ndim(v) and np.shape(v)[0] == len(order) and not k.startswith(("nl_", "gas_"))}
-
-
-def _series(d: Path, name: str) -> dict:
-    from granulab.io import ResultsStore
-
-    with ResultsStore(d / "results.h5", "r") as s:
-        return s.read_series(name)
 
 
 def _stats(d: Path) -> list[dict]:
