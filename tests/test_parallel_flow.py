@@ -203,3 +203,11 @@ def test_new_rows_are_the_rows_resize_appends():
     for k in state.particle_array_names():
         a = np.asarray(getattr(state, k))[n:]
         assert a.dtype == rows[k].dtype and np.array_equal(a, rows[k]), k
+    # (resize appends new_rows' rows) the values themselves: fills, then the particles'
+    assert np.all(rows["slot_tri"] == -1) and np.all(rows["probe_fill"] == 7.0)
+    assert np.all(rows["force"] == 0.0) and rows["pid"].tolist() == [40, 41, 42]
+    m = 2500.0 * 4.0 / 3.0 * np.pi * new["radii"] ** 3
+    np.testing.assert_array_equal(rows["mass"], m)
+    np.testing.assert_array_equal(rows["inertia"], 0.4 * m * new["radii"] ** 2)
+    np.testing.assert_array_equal(rows["x"], new["positions"])
+    np.testing.assert_array_equal(rows["v"], new["velocities"])

@@ -136,41 +136,23 @@ class ParticleState:
         xp = self.be.xp
         keep = xp.asarray(keep, dtype=np.int64)
         n_new = 0 if new is None else len(new["radii"])
+        rows = self.new_rows(new) if n_new else None
         for name in self.particle_array_names():
             a = getattr(self, name)[keep]
             if n_new:
-                pad = xp.zeros((n_new,) + a.shape[1:], dtype=a.dtype)
-                if name in ("slot_tri", "slot_wall"):
-                    pad[...] = -1
-                elif name in self._extra and self._extra[name][2] != 0:
-                    pad[...] = self._extra[name][2]
-                a = xp.concatenate([a, pad])
+                a = xp.concatenate([a, xp.asarray(rows[name])])
             setattr(self, name, a)
         n_keep = int(keep.shape[0])
         self.contacts.resize(keep, n_new)
         self.n = n_keep + n_new
-        if n_new:
-            sl = slice(n_keep, self.n)
-            r = np.asarray(new["radii"], dtype=np.float64)
-            rho = np.broadcast_to(np.asarray(new["density"], dtype=np.float64), r.shape)
-            m = rho * 4.0 / 3.0 * np.pi * r ** 3
-            self.x[sl] = xp.asarray(np.asarray(new["positions"], dtype=np.float64))
-            self.radius[sl] = xp.asarray(r)
-            self.mass[sl] = xp.asarray(m)
-            self.inertia[sl] = xp.asarray(0.4 * m * r ** 2)
-            if "material" in new:
-                self.material[sl] = xp.asarray(np.asarray(new["material"], dtype=np.int32))
-            if "velocities" in new:
-                self.v[sl] = xp.asarray(np.asarray(new["velocities"], dtype=np.float64))
-            self.pid[sl] = xp.asarray(np.asarray(new["pids"], dtype=np.int64))
         self.contacts.valid = False
 
     def new_rows(self, new: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
         """Host rows of every per-particle array for the particles ``new`` (as
-        :meth:`resize` takes them), with the values :meth:`resize` gives the appended
-        rows: fill values, then position, radius, mass, inertia, material, velocity,
-        id (the MPI layer inserts a pour's particles as rows of the rank that owns
-        them, :mod:`granulab.parallel.flow`)."""
+        :meth:`resize` takes them, which appends these rows): fill values, then
+        position, radius, mass, inertia, material, velocity, id (the MPI layer inserts
+        a pour's particles as rows of the rank that owns them,
+        :mod:`granulab.parallel.flow`)."""
         r = np.asarray(new["radii"], dtype=np.float64)
         k = r.shape[0]
         rows = {}
