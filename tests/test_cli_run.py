@@ -141,14 +141,20 @@ def _interrupt_after_checkpoints(case, out, n: int, sig) -> None:
         pytest.skip("run finished before the signal arrived")  # pragma: no cover
 
 
-@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGKILL])
-def test_interrupted_run_resumes_bit_identically(tmp_path, sig):
-    case = write_case(tmp_path)
-    ref = tmp_path / "ref"
-    r = run_cli("run", case, "--out", ref)
+@pytest.fixture(scope="module")
+def tiny_reference(tmp_path_factory):
+    """The tiny case and the final state of its uninterrupted run (one run for both
+    signals)."""
+    d = tmp_path_factory.mktemp("tiny")
+    case = write_case(d)
+    r = run_cli("run", case, "--out", d / "ref")
     assert r.returncode == 0, r.stderr
-    a = _final_state(ref)
+    return case, _final_state(d / "ref")
 
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGKILL])
+def test_interrupted_run_resumes_bit_identically(tmp_path, sig, tiny_reference):
+    case, a = tiny_reference
     out = tmp_path / "int"
     _interrupt_after_checkpoints(case, out, 2, sig)
     r = run_cli("run", "--resume", out)
@@ -162,8 +168,14 @@ def test_interrupted_run_resumes_bit_identically(tmp_path, sig):
 LIQUID_VARIANTS = {f"rotor/grohn_rotor_wet_{v}" for v in
                    ("b_5vol", "c_low_tension", "d_high_viscosity", "e_coating")}
 # seed 004 at 3 u_mf: the 2 u_mf case with another gas velocity and spray-zone polygon
-# (tests/test_seed004_cases.py checks both); name-checked, not a second 65 892-cell gas build
-VELOCITY_VARIANTS = {"top_spray/borner_top_spray_3umf"}
+# (tests/test_seed004_cases.py checks both); name-checked, not a second 65 892-cell gas build.
+# Seed 003 cases 3 and 4: case 2 (cohesive) with other distributor flows (test_apparatus.py
+# builds all four at full size and checks each zone's rho u A)
+VELOCITY_VARIANTS = {"top_spray/borner_top_spray_3umf", "bottom_spray/xps_bottom_spray_case3",
+                     "bottom_spray/xps_bottom_spray_case4"}
+# the cases that also write their HTML report here: the main job, one without gas, one wet
+# (the report's own tests are tests/test_results_report.py; 8 figures cost 10-16 s a case)
+REPORTED = {"default", "dem/settling", "rotor/rotor_small_wet"}
 
 
 @pytest.mark.parametrize("name", [p.relative_to(CASES_DIR).with_suffix("").as_posix()
@@ -186,12 +198,14 @@ def test_every_shipped_case_runs_a_few_steps(tmp_path, name):
             blk.count = min(blk.count, 200)
     case.run.output_interval = case.run.dt * 5
     case.run.checkpoint_interval = case.run.dt * 10
+    case.output.report = case.output.report and name in REPORTED
     sim = Simulation(case, out_dir=tmp_path / "out", device="cpu")
     s = sim.run(until=case.run.dt * 10)
     assert s.steps == 10
     assert np.all(np.isfinite(sim.state.x))
     assert (tmp_path / "out" / "particles.pvd").exists()
     assert (tmp_path / "out" / "results.h5").exists()
+    assert (tmp_path / "out" / "report.html").exists() == (name in REPORTED)
 
 
 def test_scale_link_cli_reproduces_table_3_3():
@@ -213,23 +227,32 @@ def test_default_results_directory_is_never_overwritten(tmp_path):
     assert (tmp_path / "results" / "tiny-1" / "case.toml").exists()
 
 
-@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGKILL])
-def test_interrupted_apparatus_run_resumes_bit_identically(tmp_path, sig):
-    # The default main job (top-spray apparatus: gas, jets, spray-zone tracking, probes)
-    # at reduced size, interrupted after its second checkpoint: the resumed run ends in
-    # exactly the state, gas, liquid and spray-zone passes of the uninterrupted one.
+@pytest.fixture(scope="module")
+def apparatus_reference(tmp_path_factory):
+    """The default main job at reduced size and its uninterrupted run's directory (one
+    run for both signals)."""
     import tomllib
 
     from granulab.config import case_from_dict, dump_case
 
+    tmp = tmp_path_factory.mktemp("apparatus")
     d = tomllib.loads((CASES_DIR / "default.toml").read_text())
     d["particles"][0]["count"] = 300
     d["run"].update(end_time=0.04, output_interval=0.005, checkpoint_interval=0.005)
     d["output"] = {"vtk": False, "report": False}
-    case = tmp_path / "small.toml"
+    case = tmp / "small.toml"
     case.write_text(dump_case(case_from_dict(d, str(case))))
-    ref = tmp_path / "ref"
+    ref = tmp / "ref"
     assert run_cli("run", case, "--out", ref).returncode == 0
+    return case, ref
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGKILL])
+def test_interrupted_apparatus_run_resumes_bit_identically(tmp_path, sig, apparatus_reference):
+    # The default main job (top-spray apparatus: gas, jets, spray-zone tracking, probes)
+    # at reduced size, interrupted after its second checkpoint: the resumed run ends in
+    # exactly the state, gas, liquid and spray-zone passes of the uninterrupted one.
+    case, ref = apparatus_reference
     out = tmp_path / "int"
     _interrupt_after_checkpoints(case, out, 3, sig)
     r = run_cli("run", "--resume", out)

@@ -38,20 +38,23 @@ def _coupled(positions, d, grid, boundaries=(), settings=None, dt=2e-4, fixed=Fa
                                                ("di_felice", "semi_implicit")])
 def test_single_particle_reaches_the_closures_terminal_velocity(drag, time_scheme):
     # A 100 um glass bead falls from rest through still air in a closed 3 x 3 x 30 cm
-    # column of 5 mm cells (V_p / V_cell = 4e-6).  After 0.5 s (8 relaxation times) its
-    # velocity is the terminal velocity of the closure: weight - buoyancy (from the
-    # discrete hydrostatic pressure gradient, -V_p grad p) = beta_p u_t.  The bead's
-    # back-coupling accelerates the gas in its cell by ~1e-3 u_t; measured 0.07-0.08 %
-    # (Di Felice +0.083 %), and +0.087 % with the semi-implicit gas step (issue 16).
-    d, H = 1e-4, 0.3
+    # column of 5 mm cells (V_p / V_cell = 4e-6).  After 0.5 s (8 relaxation times
+    # tau_p = rho_p d^2 / (18 mu) = 77 ms) its velocity is the terminal velocity of the
+    # closure: weight - buoyancy (from the discrete hydrostatic pressure gradient,
+    # -V_p grad p) = beta_p u_t.  The bead's back-coupling accelerates the gas in its cell
+    # by ~1e-3 u_t.  DEM dt 1 ms (tau_p / 77; no contacts), a gas step every 4 (4 ms):
+    # measured +0.071 % (Schiller-Naumann), +0.087 % (Di Felice), +0.103 % with the
+    # semi-implicit gas step (issue 16); with dt 0.2 ms and a gas step every 10 (2 ms),
+    # +0.067 / +0.083 / +0.087 %.
+    d, H, dt = 1e-4, 0.3, 1e-3
     grid = StaggeredGrid.from_bounds([0, 0, 0], [0.03, 0.03, H], (6, 6, 60))
     gas, st, dem, cp = _coupled([[0.0151, 0.0149, H - 0.01]], d, grid,
-                                settings=CouplingSettings(drag=drag, substeps=10),
+                                settings=CouplingSettings(drag=drag, substeps=4), dt=dt,
                                 time_scheme=time_scheme)
-    for k in range(2500):
+    for k in range(500):
         if cp.due(k):
             cp.exchange(k)
-        dem.step(st, 2e-4)
+        dem.step(st, dt)
     v = -float(st.v[0, 2])
     ut = terminal_velocity(drag, d, RHO_P, gas.rho, gas.model.gas.viscosity)
     assert v == pytest.approx(ut, rel=0.02)
@@ -71,11 +74,11 @@ def test_fixed_packed_bed_reproduces_ergun(void_fraction, time_scheme):
     # column, 4 mm cells, Gidaspow drag (its Ergun branch, 003 eq (7)).  Steady state:
     # the pressure gradient in the bed (least squares over the cells 6 mm from its ends,
     # minus the gas's own rho_g g) against Ergun (1952) at the mean eps_g of those cells.
-    # Measured: +1.1, +0.8, +0.4 % (divided) at 0.1, 0.3, 0.6 m/s.  'centre' puts each
+    # Measured: +1.746, +1.450, +1.109 % (divided) at 0.1, 0.3, 0.6 m/s.  'centre' puts each
     # bead wholly in one 4 mm cell (about 10 beads a cell): eps scatters by 0.043 from
     # cell to cell and, with the cells' resistances now added in series along the flow
     # at every jump of eps (cfd/momentum.py jump_pressure_fraction), the bed's gradient
-    # is that of the scatter, not Ergun at the mean eps: +3.1, +2.4, +1.6 % measured,
+    # is that of the scatter, not Ergun at the mean eps: +3.08, +2.42, +1.63 % measured,
     # against +3.5, +3.0, +2.7 % for the cells' Ergun gradients in series along z and the
     # 25 columns in parallel (Ergun's (1 - eps)^2/eps^3 is convex).  The semi-implicit
     # gas step (issue 16) has the explicit scheme's steady state: the same numbers
@@ -89,7 +92,8 @@ def test_fixed_packed_bed_reproduces_ergun(void_fraction, time_scheme):
                                                      substeps=20), dt=1e-4, fixed=True,
                                     time_scheme=time_scheme)
         k = 0
-        for _ in range(300):  # 0.6 s of gas time: steady
+        for _ in range(100):  # 0.2 s of gas time: steady (in every variant the deviation
+            # from Ergun after 30, 60, 100 and 300 gas steps agrees to 0.0002 % points)
             cp.exchange(k)
             k = cp.next_gas_step
         p = grid.interior(gas.pressure)

@@ -323,6 +323,36 @@ def test_lattice_fill_sc_count():
     assert len(x) == 75 and x[:, 2].max() == pytest.approx(1.5e-3)  # lowest layers first
 
 
+
+def test_lattice_fill_with_a_count_keeps_the_same_sites_as_the_full_fill():
+    # max_particles tests the sites in growing batches and stops once it has them
+    # (_first_inside): the same lowest sites, in the same order, as testing every site
+    # and keeping the first k.  A cylinder, whose bounding box's corner sites are outside
+    # (batches mix kept and rejected sites), with batches from 1 point up (many batches,
+    # each end case) and the default; all the region holds where it holds fewer than
+    # requested.  (The jitter is drawn afterwards for the kept sites only, as before.)
+    from granulab.dem.insertion import _first_inside, _lattice_points
+
+    cyl = Cylinder(4e-3, 30e-3)
+    d = 1e-3
+    full = lattice_fill(cyl, d, spacing_factor=1.05, lattice="hcp")
+    assert len(full) > 1000
+    for k in (1, 7, 300, len(full)):
+        assert np.array_equal(lattice_fill(cyl, d, spacing_factor=1.05, lattice="hcp",
+                                           max_particles=k), full[:k]), k
+    lo, hi = cyl.bounds()
+    r = 0.5 * d
+    pts = _lattice_points(np.asarray(lo) + r, np.asarray(hi) - r, d, "sc")
+    every = pts[sphere_inside(cyl, pts, r)]
+    assert len(every) < 0.8 * len(pts)  # the box's corners are rejected
+    for k in (1, 5, 13, 100, len(every) - 1, len(every), len(every) + 5):
+        for batch in (1, 3, 64):
+            got = _first_inside(cyl, pts, r, k, batch=batch)
+            assert np.array_equal(got, every[:k]), (k, batch)
+    assert len(lattice_fill(cyl, d, spacing_factor=1.05, lattice="hcp",
+                            max_particles=len(full) + 10)) == len(full)
+    assert len(lattice_fill(cyl, d, max_particles=0)) == 0
+
 def hcp_reference(lo, hi, a):
     """HCP sites in [lo, hi] from hexagonal lattice vectors and a two-site basis."""
     a1, a2 = np.array([a, 0, 0]), np.array([a / 2, a * math.sqrt(3) / 2, 0])

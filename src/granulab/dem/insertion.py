@@ -463,12 +463,31 @@ def lattice_fill(region: Any, diameter: float, spacing_factor: float = 1.0, jitt
     if np.any(hi - lo < 2.0 * r_clear):
         return np.zeros((0, 3))
     pts = _lattice_points(lo + r_clear, hi - r_clear, a, lattice)
-    pts = pts[sphere_inside(region, pts, r_clear)]
-    if max_particles is not None:
-        pts = pts[:int(max_particles)]
+    if max_particles is None:
+        pts = pts[sphere_inside(region, pts, r_clear)]
+    else:
+        pts = _first_inside(region, pts, r_clear, int(max_particles))
     if half_jitter > 0.0:
         pts = pts + as_generator(rng).uniform(-half_jitter, half_jitter, pts.shape)
     return pts
+
+
+def _first_inside(region: Any, pts: np.ndarray, radius: float, k: int,
+                  batch: int = 4096) -> np.ndarray:
+    """The first ``k`` of ``pts`` (m, 3) [m] whose sphere of ``radius`` [m] lies inside
+    ``region``, in their order: the same sites as testing every point and keeping the
+    first ``k``, tested in batches (the first of ``max(4 k, batch)`` points, each next one
+    twice as long) that stop once ``k`` are found (a few hundred particles in a seed-size
+    vessel: a few thousand site tests, not millions)."""
+    kept, found, start, batch = [], 0, 0, max(4 * k, batch)
+    while start < len(pts) and found < k:
+        chunk = pts[start:start + batch]
+        chunk = chunk[sphere_inside(region, chunk, radius)]
+        kept.append(chunk)
+        found += len(chunk)
+        start += batch
+        batch *= 2
+    return np.concatenate(kept)[:k] if kept else pts[:0]
 
 
 class PourInserter:
