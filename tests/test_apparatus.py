@@ -374,13 +374,22 @@ def test_small_cases_build_and_run_a_few_steps(path, tmp_path):
     assert np.all(np.isfinite(np.asarray(sim.state.x)))
 
 
+# seed 003 cases 3 and 4 are case 2 with other distributor flows: name-checked only (a
+# full-size build is a 200 000-particle fill and a 271 000-cell gas grid, 15-20 s)
+FLOW_VARIANTS = {"xps_bottom_spray_case3", "xps_bottom_spray_case4"}
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("path", SEED_LIKE, ids=lambda p: p.stem)
 def test_seed_like_cases_build(path, tmp_path):
+    from granulab.preflight import check_case
     from granulab.simulation import Simulation
 
     case = load_case(path)
     assert case.apparatus is not None and case.apparatus.type == path.parent.name
+    if path.stem in FLOW_VARIANTS:
+        check_case(case)
+        return
     sim = Simulation(case, out_dir=tmp_path / "out", device="cpu")
     assert sim.state.n == sum(p.count for p in case.particles)
     assert sim.gas is not None

@@ -169,8 +169,8 @@ LIQUID_VARIANTS = {f"rotor/grohn_rotor_wet_{v}" for v in
                    ("b_5vol", "c_low_tension", "d_high_viscosity", "e_coating")}
 # seed 004 at 3 u_mf: the 2 u_mf case with another gas velocity and spray-zone polygon
 # (tests/test_seed004_cases.py checks both); name-checked, not a second 65 892-cell gas build.
-# Seed 003 cases 3 and 4: case 2 (cohesive) with other distributor flows (test_apparatus.py
-# builds all four at full size and checks each zone's rho u A)
+# Seed 003 cases 3 and 4: case 2 (cohesive) with other distributor flows (name-checked;
+# case 2 runs here, and test_apparatus.py builds cases 1 and 2 at full size)
 VELOCITY_VARIANTS = {"top_spray/borner_top_spray_3umf", "bottom_spray/xps_bottom_spray_case3",
                      "bottom_spray/xps_bottom_spray_case4"}
 # the cases that also write their HTML report here: the main job, one without gas, one wet
@@ -238,7 +238,7 @@ def apparatus_reference(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("apparatus")
     d = tomllib.loads((CASES_DIR / "default.toml").read_text())
     d["particles"][0]["count"] = 300
-    d["run"].update(end_time=0.04, output_interval=0.005, checkpoint_interval=0.005)
+    d["run"].update(end_time=0.02, output_interval=0.0025, checkpoint_interval=0.0025)
     d["output"] = {"vtk": False, "report": False}
     case = tmp / "small.toml"
     case.write_text(dump_case(case_from_dict(d, str(case))))

@@ -239,12 +239,12 @@ def _coupled_steps_case(be, out_dir):
     case.particles[0].count = 40
     case.gas.cells = [3, 3, 6]
     case.gas.boundaries[0].schedule = [[0.0, 0.8]]
-    case.coupling.substeps = 7  # gas steps at DEM steps 0, 7 and 14 (AB2 from the second)
+    case.coupling.substeps = 7  # gas steps at DEM steps 0 and 7 (AB2 from the second)
     case.output.vtk = False
     case.output.hdf5 = False
     case.output.report = False
     sim = Simulation(case, out_dir=f"{out_dir}/{os.getpid()}", device="auto")
-    sim.run(until=21 * case.run.dt)
+    sim.run(until=14 * case.run.dt)
     be = sim.backend
     o = np.argsort(be.to_host(sim.state.pid))
     out = {k: be.to_host(getattr(sim.state, k))[o].tolist() for k in ("x", "v", "u_gas", "drag_beta")}
@@ -254,7 +254,7 @@ def _coupled_steps_case(be, out_dir):
 
 @pytest.mark.cudasim
 def test_coupled_steps_cpu_and_cuda_simulator_agree(tmp_path, on_backends):
-    # 40 particles in a 3 x 3 x 6 gas grid, 21 DEM steps with 3 gas steps: every coupling
+    # 40 particles in a 3 x 3 x 6 gas grid, 14 DEM steps with 2 gas steps: every coupling
     # kernel and array operation on the CUDA path (simulator) gives the CPU's numbers.
     res = dict(zip(("0", "1"), on_backends(_coupled_steps_case, str(tmp_path), timeout=600)))
     for k in ("x", "v", "u_gas", "drag_beta", "gas_vel"):

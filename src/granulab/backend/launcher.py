@@ -4,10 +4,18 @@ A *body* is a plain Python function of one index, ``def body(i, a, b, ...)``, th
 loads, calls pure physics functions and stores.  ``@kernel`` turns it into a
 :class:`Kernel`; ``k(backend, n, a, b, ...)`` runs ``body(i, ...)`` for ``i in range(n)``:
 
-* cpu:     an ``@njit(parallel=True, cache=True)`` wrapper with an outer ``prange`` whose
-           loop body is the body function's own statements (pasted, not called: see
-           :func:`_inline_body_source`; a body with ``return`` is called instead).  The
-           wrappers run without numba's reference counting (``_nrt=False``): a kernel
+* cpu:     ``launch_range(lo, hi, ...)``, an ``@njit(cache=True)`` loop over the indices
+           ``lo..hi-1`` whose body is the body function's own statements (pasted, not
+           called: see :func:`_inline_body_source`; a body with ``return`` is called
+           instead), run directly for a serial launch; and ``launch``, an
+           ``@njit(parallel=True, cache=True)`` ``prange`` over chunks of indices, one call
+           of ``launch_range`` per chunk (:data:`_CPU_PARALLEL`).  The body is compiled
+           once for both, and numba's parfor passes see a loop of one call: over the
+           pasted body they had cost several times the body's own compile (a cold test
+           run: 177 s for the force kernel's parallel wrapper, about 40 s for its serial
+           one; the DEM kernels of a small case 203 s for both wrappers, 106 s as
+           chunks).  The wrappers run without numba's reference counting
+           (``_nrt=False``): a kernel
            only reads and writes the arrays its caller holds, and with counting on,
            every inlined physics function that takes an array increments and
            decrements that array's shared counter once per call -- an atomic on one
