@@ -37,7 +37,8 @@ def test_each_value_is_its_own_generated_kernel(monkeypatch):
     src = {k[1][0]: open(m.__file__).read() for k, m in mods.items()}
     assert "c = (2, 3)" in src[(2, 3)] and "c = (5, -1)" in src[(5, -1)]
     # the constant is no parameter of the wrapper
-    assert all("def launch(_n_items, x, out)" in s for s in src.values())
+    assert all("def launch_range(_lo, _hi, x, out)" in s and "def launch(_n_items, _chunk, x, out)" in s
+               for s in src.values())
 
 
 def test_below_the_size_threshold_the_constants_are_arguments(monkeypatch):
@@ -47,7 +48,7 @@ def test_below_the_size_threshold_the_constants_are_arguments(monkeypatch):
     assert res["(5, -1)"] == (5.0 * np.arange(6.0) - 1.0).tolist()
     assert ("cpu", None) in _affine_body._wrappers
     src = open(_affine_body._wrappers[("cpu", None)].__file__).read()
-    assert "def launch(_n_items, c, x, out)" in src
+    assert "def launch_range(_lo, _hi, c, x, out)" in src and "def launch(_n_items, _chunk, c, x, out)" in src
 
 
 def test_a_constant_must_be_ints_and_an_argument():

@@ -100,3 +100,38 @@ def test_compiles_take_turns_through_the_cache_lock(monkeypatch):
     _axpy_body(BE, 4, a=1.0, x=xi, y=y, out=out, serial=True)  # new types: in turn
     assert len(turns) == n + 1 and turns[-1].is_file() and "_axpy_body" in turns[-1].name
     np.testing.assert_array_equal(out, xi + 1.0)
+
+
+@kernel
+def _square_body(i, x, out):
+    out[i] = x[i] * x[i]
+
+
+def test_parallel_and_serial_wrappers_agree_and_both_are_cached():
+    # the parallel wrapper is a prange over chunks calling the serial loop: every index
+    # once for any chunk size, the same numbers as the serial launch; and both wrappers
+    # are saved in the kernel cache (numba refuses to cache a function that uses dynamic
+    # globals, e.g. its chunk-size functions, with only a warning: every process would
+    # compile it again)
+    import glob
+    import os
+    import warnings
+
+    from numba.core.errors import NumbaWarning
+
+    be = get_backend("cpu", 2)
+    x = np.arange(1000.0)
+    ref = np.zeros_like(x)
+    _square_body(be, 1000, serial=True, x=x, out=ref)
+    assert np.array_equal(ref, x * x)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", NumbaWarning)
+        for n, chunk in ((1000, None), (1000, 1), (1000, 7), (999, 128), (3, 1000)):
+            out = np.full_like(x, -1.0)
+            _square_body(be, n, serial=False, chunk=chunk, x=x, out=out)
+            assert np.array_equal(out[:n], ref[:n]) and np.all(out[n:] == -1.0), (n, chunk)
+    mod = _square_body.wrapper("cpu")
+    cached = glob.glob(os.path.join(os.path.dirname(mod.__file__), "__pycache__",
+                                    os.path.basename(mod.__file__)[:-3] + ".launch*.nbi"))
+    names = {os.path.basename(p).split(".")[1].split("-")[0] for p in cached}
+    assert names == {"launch", "launch_range"}, cached

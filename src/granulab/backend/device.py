@@ -153,11 +153,10 @@ def get_backend(device: str = "auto", threads: int | None = None) -> Backend:
         prefer_threading_layer(0)  # unless a caller chose for its system size already
         n = threads or numba.config.NUMBA_NUM_THREADS
         numba.set_num_threads(int(n))
-        # the kernels' parallel wrappers hand out chunks of this many indices, one at a
-        # time (backend.launcher): particle work is very uneven (a dense bottom bed next
-        # to a dilute freeboard); a static split leaves threads idle.  Results are
+        # the kernels' parallel wrappers loop over chunks of indices (backend.launcher,
+        # GRANULAB_PRANGE_CHUNK): the threads take them one at a time.  Results are
         # unchanged: every index is computed independently.
-        numba.set_parallel_chunksize(int(os.environ.get("GRANULAB_PRANGE_CHUNK", "128")))
+        numba.set_parallel_chunksize(1)
         be = Backend("cpu", np, int(n))
     elif device == "cudasim":
         be = Backend("cudasim", np, 1)

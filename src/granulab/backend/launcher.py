@@ -9,7 +9,8 @@ loads, calls pure physics functions and stores.  ``@kernel`` turns it into a
            called: see :func:`_inline_body_source`; a body with ``return`` is called
            instead), run directly for a serial launch; and ``launch``, an
            ``@njit(parallel=True, cache=True)`` ``prange`` over chunks of indices, one call
-           of ``launch_range`` per chunk (:data:`_CPU_PARALLEL`).  The body is compiled
+           of ``launch_range`` per chunk of :data:`PRANGE_CHUNK` indices
+           (:data:`_CPU_PARALLEL`).  The body is compiled
            once for both, and numba's parfor passes see a loop of one call: over the
            pasted body they had cost several times the body's own compile (a cold test
            run: 177 s for the force kernel's parallel wrapper, about 40 s for its serial
@@ -87,6 +88,10 @@ LIGHT_SERIAL_BELOW = int(os.environ.get("GRANULAB_LIGHT_SERIAL_BELOW", "65536"))
 CONSTANT_TARGETS = frozenset(t for t in os.environ.get(
     "GRANULAB_CONSTANT_TARGETS", "cpu,cuda,cudasim").replace(" ", "").split(",") if t and t != "none")
 BAKE_ABOVE = int(os.environ.get("GRANULAB_BAKE_ABOVE", "10000"))
+#: indices per chunk of a parallel CPU launch (the threads take chunks one at a time:
+#: particle work is very uneven, a dense bottom bed next to a dilute freeboard, and a
+#: static split leaves threads idle); ``GRANULAB_PRANGE_CHUNK``
+PRANGE_CHUNK = max(1, int(os.environ.get("GRANULAB_PRANGE_CHUNK", "128")))
 _lock = threading.Lock()
 _source_hash: str | None = None
 
@@ -219,24 +224,20 @@ def launch_range(_lo, _hi, {args}):
 
 {parallel}'''
 
-# the parallel wrapper: a prange over chunks of indices, each chunk one call of the
-# serial ``launch_range`` (compiled once for both wrappers).  numba's parfor passes then
-# see a loop of one call instead of the whole body: they cost as much as the rest of the
-# body's compile (measured: see module doc).  The chunks are the size set by
-# ``numba.set_parallel_chunksize`` (backend.device: GRANULAB_PRANGE_CHUNK; 0: one per
-# thread), handed out one at a time, as the prange over indices handed them out before.
+# the parallel wrapper: a prange over chunks of ``_chunk`` indices (:data:`PRANGE_CHUNK`,
+# or the launch's ``chunk=``), each chunk one call of the serial ``launch_range``
+# (compiled once for both wrappers).  numba's parfor passes then see a loop of one call
+# instead of the whole body (module doc).  The backend hands the chunks out one at a time
+# (``numba.set_parallel_chunksize(1)``, backend.device).  The chunk size is an argument:
+# numba's chunk-size functions inside the wrapper would make it uncacheable (they are
+# ctypes pointers, "dynamic globals").
 _CPU_PARALLEL = '''
 @numba.njit(parallel=True, cache=True, _nrt=False)
-def launch(_n_items, {args}):
-    _chunk = numba.get_parallel_chunksize()
-    if _chunk <= 0:
-        _chunk = (_n_items + numba.get_num_threads() - 1) // numba.get_num_threads()
+def launch(_n_items, _chunk, {args}):
     _n_chunks = (_n_items + _chunk - 1) // _chunk
-    _outer = numba.set_parallel_chunksize(1)
     for _c in prange(_n_chunks):
-        _lo = _c * _chunk
+        _lo = numba.int64(_c) * _chunk  # prange indices may be unsigned
         launch_range(_lo, min(_lo + _chunk, _n_items), {args})
-    numba.set_parallel_chunksize(_outer)
 '''
 
 
@@ -461,12 +462,13 @@ class Kernel:
         return tuple(named[a] for a in self.arg_names)
 
     def __call__(self, backend: Backend, n: int, /, *positional, serial: bool | None = None,
-                 **named) -> None:
+                 chunk: int | None = None, **named) -> None:
         """Run ``body(i, ...)`` for every ``i < n`` on ``backend``, the body's arguments
         given by name (``k(be, n, x=state.x, v=state.v, ...)``; see :meth:`bind`).
 
         On the CPU, ``serial=None`` picks a serial loop below :data:`SERIAL_BELOW` indices
-        (or with one thread) and the ``prange`` loop otherwise.
+        (or with one thread) and the ``prange`` loop otherwise, over chunks of ``chunk``
+        indices (default :data:`PRANGE_CHUNK`).
         """
         if positional:
             raise KernelArgumentError(
@@ -492,7 +494,7 @@ class Kernel:
             if serial:
                 mod.launch_range(0, n, *args)
             else:
-                mod.launch(n, *args)
+                mod.launch(n, int(chunk or PRANGE_CHUNK), *args)
         else:
             blocks = (n + _THREADS_PER_BLOCK - 1) // _THREADS_PER_BLOCK
             mod.launch[blocks, _THREADS_PER_BLOCK](n, *args)

@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import math
 
-import numba
 import numpy as np
 
 from ..backend import Backend, kernel, physics
@@ -210,17 +209,12 @@ class VoidFraction:
             # one pass over the pieces per thread, the columns split over the threads
             # (was: k bincounts over k (N, S) temporaries, 4x the traffic, one thread)
             out_t = np.zeros((k, self.ncell))
-            # one column per chunk (the backend hands prange out in chunks of 128 indices)
-            chunk = numba.get_parallel_chunksize()
-            numba.set_parallel_chunksize(1)
-            try:
-                per = -(-k // max(1, self.be.threads))
-                scatter_column_body(self.be, -(-k // per), serial=self.be.threads == 1,
-                                    cell=self.cell, share=share,
-                                    values=np.ascontiguousarray(values, dtype=np.float64),
-                                    out_t=out_t, per=per)
-            finally:
-                numba.set_parallel_chunksize(chunk)
+            # one group of columns per thread, one group per chunk
+            per = -(-k // max(1, self.be.threads))
+            scatter_column_body(self.be, -(-k // per), serial=self.be.threads == 1, chunk=1,
+                                cell=self.cell, share=share,
+                                values=np.ascontiguousarray(values, dtype=np.float64),
+                                out_t=out_t, per=per)
             return np.ascontiguousarray(out_t.T)
         # one bincount over (cell, column) bins: each bin adds its pieces in the same
         # (particle) order as a bincount per column
