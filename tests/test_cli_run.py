@@ -250,7 +250,7 @@ def apparatus_reference(tmp_path_factory):
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGKILL])
 def test_interrupted_apparatus_run_resumes_bit_identically(tmp_path, sig, apparatus_reference):
     # The default main job (top-spray apparatus: gas, jets, spray-zone tracking, probes)
-    # at reduced size, interrupted after its second checkpoint: the resumed run ends in
+    # at reduced size, interrupted after its third checkpoint: the resumed run ends in
     # exactly the state, gas, liquid and spray-zone passes of the uninterrupted one.
     case, ref = apparatus_reference
     out = tmp_path / "int"
