@@ -205,8 +205,14 @@ _int64 = numba.int64
 
 @numba.njit(cache=True, _nrt=False)
 def launch_range(_lo, _hi, {args}):
-    for _loop_index in range(_lo, _hi):
-        {index} = _int64(_loop_index)
+    # not range(_lo, _hi): with _lo >= 0 known and an unsigned trip count from 0, LLVM
+    # proves every index non-negative, drops numba's wrap-around select on each access
+    # and vectorises the loop as it did range(n) (p = z + b p, 76 464 elements, one
+    # thread: 0.05 ms as range(n), 0.11-0.17 ms as range(_lo, _hi); benchmarks/README.md)
+    if _lo < 0:
+        return
+    for _k in range(numba.uint64(max(_hi - _lo, 0))):
+        {index} = _int64(_k) + _lo
 {body}
 
 {parallel}'''
@@ -219,8 +225,10 @@ from {module} import {name} as _kernel
 
 @numba.njit(cache=True, _nrt=False)
 def launch_range(_lo, _hi, {args}):
-    for _loop_index in range(_lo, _hi):
-        _body(_loop_index, {args})
+    if _lo < 0:  # as in _CPU_TEMPLATE
+        return
+    for _k in range(numba.uint64(max(_hi - _lo, 0))):
+        _body(numba.int64(_k) + _lo, {args})
 
 {parallel}'''
 
@@ -385,8 +393,9 @@ class Kernel:
                                                 body_def=self._body_def("cpu", consts),
                                                 parallel=_CPU_PARALLEL.format(args=args))
             else:
-                # the constants inside the loop: the prange loop is outlined into its own
-                # function, and a value from outside would reach it as a parameter
+                # the baked constants are literal assignments at the top of the loop body
+                # (numba types them as literals; LLVM folds them into the code that reads
+                # them), as in the CUDA body; launch_range has no prange to outline them
                 src = _CPU_TEMPLATE.format(module=module, args=args, index=pasted[0],
                                            body=textwrap.indent(consts, " " * 8) + pasted[1],
                                            parallel=_CPU_PARALLEL.format(args=args))
