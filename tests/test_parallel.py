@@ -153,22 +153,26 @@ def test_one_rank_layer_carries_history_and_checks_conservation():
         layer.rebuild_neighbors(local)
 
 
-def test_wet_case_is_refused_with_file_and_key(tmp_path):
-    """A case with a subsystem the decomposition does not handle yet (here liquid
-    bridges: bridges across a cut are not exchanged) is refused: a CaseError (exit code
-    2 from the CLI) naming the file, the key and what is allowed (the thermal subsystem
-    is, since issue 17), before anything is written."""
+def test_wet_case_runs_under_the_layer_with_its_wiring(tmp_path):
+    """Wet contacts are no longer refused under MPI (tests/test_parallel_wet.py runs them
+    on 2 ranks): the wet rotor builds under the decomposition layer (in process, one
+    rank), its local state carries the liquid bridge block (bridge shares swapped, not
+    negated, when a pair's orientation flips), the ghosts get the films with the halo,
+    and the wall film cells are the one array the liquid ledger and the checkpoint read.
+    Nothing is written before the run."""
     from granulab.config import load_case
-    from granulab.errors import CaseError
     from granulab.parallel.simulation import ParallelSimulation
 
     case = load_case(Path(__file__).resolve().parents[1] / "src" / "granulab" / "cases" / "rotor"
                      / "rotor_small_wet.toml")
     for blk in case.particles:
         blk.count = 50
-    with pytest.raises(CaseError, match=r"(?s)rotor_small_wet\.toml.*wet contacts .*not supported "
-                                        r"under MPI yet .*allowed under mpirun: .*sprays, thermal"):
-        ParallelSimulation(case, out_dir=tmp_path / "out", comm=SelfComm())
+    sim = ParallelSimulation(case, out_dir=tmp_path / "out", comm=SelfComm())
+    assert sim.local.contacts.lb_col == sim.mirror.contacts.lb_col > 0
+    assert sim.solver.halo_fields == ("liquid",) and sim.solver.wet_ranks is sim._wet
+    ledger = sim.context.ledger("liquid", "kg")
+    assert ledger.stocks()["on_wall_films"] == float(np.sum(sim.solver.wall_film))
+    assert ledger.stocks()["on_particles"] > 0.0 and sim.local.n == sim.mirror.n == 50
     assert not (tmp_path / "out").exists()
 
 

@@ -220,7 +220,7 @@ class DEMSolver:
             force=state.force, torque=state.torque, nbr_start=nl.start, in_start=nl.in_start,
             in_k=nl.in_k, touch=nl.touch, share=nl.share, coll=state.coll)
         if self.wet and state.n:
-            wall_cell_exchange_body(self.be, 1, n=state.n, wall_film=self.wall_film,
+            wall_cell_exchange_body(self.be, 1, n=self.film_rows(state), wall_film=self.wall_film,
                 req=self._cell_req, wet=state.wet_tally, hist_w=state.hist_w,
                 hist_m=state.hist_m, c=nl.lb_col)
         if self.wet:
@@ -228,6 +228,12 @@ class DEMSolver:
                 bridge_liquid=state.bridge_liquid, wet=state.wet_tally, nbr_start=nl.start,
                 in_start=nl.in_start, in_k=nl.in_k, hist=nl.hist, hist_w=state.hist_w,
                 hist_m=state.hist_m, c=nl.lb_col)
+
+    def film_rows(self, state: ParticleState) -> int:
+        """The particles 0 .. n-1 whose wall bridges the cell pass books on the wall film
+        cells: all of them (the decomposition layer, :mod:`granulab.parallel`: its owned
+        rows; a ghost's wall bridges are booked by its owner)."""
+        return state.n
 
     def needs_rebuild(self, state: ParticleState) -> bool:
         """After the drift: does the contact list need a rebuild (a particle moved more

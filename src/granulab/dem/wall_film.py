@@ -461,13 +461,19 @@ def deposit_on_cells(cells: "WallFilmCells", walls, wall_film, xp, wall: np.ndar
     return ok
 
 
-def release_removed_bridges(state, mask: np.ndarray, wall_film) -> float:
+def release_removed_bridges(state, mask: np.ndarray, wall_film, owned: int | None = None) -> float:
     """Before an outlet removes the particles ``mask`` (N,) bool: every intact bridge of
     a removed particle ruptures (host side; removal is rare).  A kept pair partner gets
     its own share back into its film ``liquid`` (and out of its ``bridge_liquid``), a
     wall or mesh bridge gives its wall share back to its film cell (``wall_film`` (K,)
     [kg], device array, updated in place); the removed particle's own shares are
     returned [kg] (it leaves with its film plus them).  The slots are emptied.
+
+    ``owned``: only the rows 0 .. owned-1 are this process's (the MPI decomposition,
+    :mod:`granulab.parallel.wet`; default all): a removed row beyond them is a copy of a
+    particle another process owns and releases, so its shares are not returned here and
+    its wall and mesh bridges are left to that process (its kept partners here still
+    get their shares back).
 
     Called after a DEM step (the exchange pass done): intact bridges are NEW (pairs
     only) or ACTIVE; RUPTURED pair slots hold no liquid any more."""
@@ -477,6 +483,7 @@ def release_removed_bridges(state, mask: np.ndarray, wall_film) -> float:
     if c < 0 or not np.any(mask):
         return 0.0
     held = (LB_NEW, LB_ACTIVE)
+    n_own = state.n if owned is None else int(owned)
     liquid = be.to_host(state.liquid).copy()
     blq = be.to_host(state.bridge_liquid).copy()
     out = 0.0
@@ -492,7 +499,8 @@ def release_removed_bridges(state, mask: np.ndarray, wall_film) -> float:
             m_a, m_b = hist[kk, c + LB_MA], hist[kk, c + LB_MB]
             for p, m in ((i_, m_a), (j_, m_b)):
                 if mask[p]:
-                    out += m
+                    if p < n_own:
+                        out += m
                 else:
                     liquid[p] += m
                     blq[p] -= m
@@ -500,7 +508,7 @@ def release_removed_bridges(state, mask: np.ndarray, wall_film) -> float:
         if k.size:
             nl.hist[...] = be.xp.asarray(hist)
     film = be.to_host(wall_film).copy()
-    rows = np.nonzero(mask)[0]
+    rows = np.nonzero(mask[:n_own])[0]
     for name in ("hist_w", "hist_m"):
         h = be.to_host(getattr(state, name)).copy()
         if h.shape[1] == 0:

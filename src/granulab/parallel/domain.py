@@ -6,13 +6,15 @@ first (rows ``0 .. n_own-1``) and then its *ghosts*: copies of the particles oth
 own within the ghost cutoff of this rank's slab (:mod:`.decomposition`), in one block per
 source rank, in rank order, marked ``fixed`` so the integrator leaves them alone (forces
 on ghosts are computed but never integrated).  Per step (:meth:`exchange_halo`, after the
-drift, before the forces) the owners send the ghosts' x, v, omega.  At a rebuild, decided
-by all ranks together (:meth:`needs_rebuild`), :meth:`rebuild_neighbors`
+drift, before the forces) the owners send the ghosts' x, v, omega (and the
+:attr:`~DecomposedDEMSolver.halo_fields`: the wet contacts' films, :mod:`.wet`).  At a
+rebuild, decided by all ranks together (:meth:`needs_rebuild`), :meth:`rebuild_neighbors`
 
-1. takes each contact pair's history (tangential / rolling springs, contact flag) from
-   the rank owning its lower-id particle, oriented from lower to higher id (the half
-   list keeps a pair's springs in its owner's slot, antisymmetric under swapping i, j:
-   :mod:`granulab.dem.neighbors`);
+1. takes each contact pair's history (tangential / rolling springs, contact flag, liquid
+   bridge) from the rank owning its lower-id particle, oriented from lower to higher id
+   (the half list keeps a pair's springs in its owner's slot, antisymmetric under
+   swapping i, j: :mod:`granulab.dem.neighbors`; a bridge's two shares are swapped
+   instead, :func:`orient`);
 2. rebalances the slab cuts at count quantiles when the imbalance exceeds the threshold;
 3. migrates every owned particle (all its per-particle arrays, wall springs included) to
    the rank whose slab holds it, and sends each pair record to the new owners of both
@@ -36,6 +38,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..dem.contact.liquid_bridge import LB_MA, LB_MB
 from ..dem.solver import DEMSolver
 from ..dem.state import ParticleState
 from .decomposition import ghost_mask, imbalance, owner_rank, quantile_cuts
@@ -68,10 +71,25 @@ def concat(parts: list[Rows]) -> Rows:
     return {k: np.concatenate([p[k] for p in parts]) for k in keys}
 
 
-def pair_records(start, j, hist, touch, pid, responsible, coord):
+def orient(hist: np.ndarray, flip: np.ndarray, lb_col: int = -1) -> np.ndarray:
+    """History rows (M, H) with the roles of the two particles swapped where ``flip`` (M,)
+    bool: the springs negated (antisymmetric, :mod:`granulab.dem.neighbors`) and, with
+    liquid bridges (block from column ``lb_col``; -1 without), the bridge's two shares
+    exchanged (m_a the owner's, m_b the partner's) and its other columns (state, impact
+    speed, age) kept, as the neighbour-list rebuild does when two particles swap order."""
+    out = hist * np.where(flip, -1.0, 1.0)[:, None]
+    if lb_col >= 0 and out.shape[0]:
+        out[:, lb_col:] = hist[:, lb_col:]
+        out[flip, lb_col + LB_MA] = hist[flip, lb_col + LB_MB]
+        out[flip, lb_col + LB_MB] = hist[flip, lb_col + LB_MA]
+    return out
+
+
+def pair_records(start, j, hist, touch, pid, responsible, coord, lb_col: int = -1):
     """The contact pairs with history (touch flag set or a spring non-zero) whose lower-id
     particle is ``responsible`` (bool per local index), keyed by particle ids:
-    dict pa < pb (int64), hist (M, H) oriented from pa to pb, touch (M,) int8, and ca, cb
+    dict pa < pb (int64), hist (M, H) oriented from pa to pb (:func:`orient`; ``lb_col``
+    the liquid bridge block's first column, -1 without), touch (M,) int8, and ca, cb
     the two particles' coordinates along the cut axis ``coord`` (n,) [m] (which rank
     owns them after the cuts)."""
     n = pid.shape[0]
@@ -82,9 +100,8 @@ def pair_records(start, j, hist, touch, pid, responsible, coord):
     swap = pid[a] > pid[b]
     lower = np.where(swap, b, a)
     sel = responsible[lower]
-    sign = np.where(swap, -1.0, 1.0)[:, None]
     lo, hi = np.where(swap, b, a)[sel], np.where(swap, a, b)[sel]
-    return {"pa": pid[lo], "pb": pid[hi], "hist": (hist[keep] * sign)[sel],
+    return {"pa": pid[lo], "pb": pid[hi], "hist": orient(hist[keep][sel], swap[sel], lb_col),
             "touch": touch[keep][sel], "ca": coord[lo], "cb": coord[hi]}
 
 
@@ -94,10 +111,11 @@ def empty_records(width: int) -> dict:
             "ca": np.zeros(0), "cb": np.zeros(0)}
 
 
-def records_to_csr(rec: dict, pid: np.ndarray):
+def records_to_csr(rec: dict, pid: np.ndarray, lb_col: int = -1):
     """Half CSR list (start (n+1,), j (M,) int32 > owner, hist (M, H), touch (M,)) in the
     local indices of ``pid`` (n,) of the records whose two particles are both present;
-    the springs flip sign where the lower local index holds the higher id."""
+    re-oriented (:func:`orient`: springs negated, bridge shares swapped) where the lower
+    local index holds the higher id."""
     n = pid.shape[0]
     sorter = np.argsort(pid, kind="stable")
     sp = pid[sorter]
@@ -112,11 +130,10 @@ def records_to_csr(rec: dict, pid: np.ndarray):
     ok = oka & okb
     la, lb = la[ok], lb[ok]
     o, q = np.minimum(la, lb), np.maximum(la, lb)
-    sign = np.where(la < lb, 1.0, -1.0)[:, None]
     order = np.lexsort((q, o))
     start = np.zeros(n + 1, dtype=np.int64)
     start[1:] = np.cumsum(np.bincount(o, minlength=n))
-    return (start, q[order].astype(np.int32), (rec["hist"][ok] * sign)[order],
+    return (start, q[order].astype(np.int32), orient(rec["hist"][ok], la > lb, lb_col)[order],
             rec["touch"][ok][order].astype(np.int8))
 
 
@@ -158,6 +175,13 @@ class DecomposedDEMSolver(DEMSolver):
         #: particles poured in and removed by outlets (:meth:`rebuild_neighbors` ``edit``)
         self.inserted = 0
         self.removed = 0
+        #: the liquid bridge block's first history column (-1: none; set by :meth:`localize`)
+        self.lb_col = -1
+        #: more per-particle (N,) float64 arrays the owners send their ghosts every step with
+        #: x, v, omega (the wet contacts: the film ``liquid``, ``wetted_fraction``)
+        self.halo_fields: tuple[str, ...] = ()
+        #: the wet contacts' per-step work around the force pass (:mod:`.wet`), or None
+        self.wet_ranks = None
 
     # ------------------------------------------------------------------ setup
     def localize(self, full: ParticleState, into: ParticleState | None = None) -> ParticleState:
@@ -180,13 +204,16 @@ class DecomposedDEMSolver(DEMSolver):
         block = np.zeros(n, dtype=bool)
         block[lo:hi] = True
         rows = take({k: host[k] for k in names}, block)
+        self.lb_col = full.contacts.lb_col
         self._pending = pair_records(host["nl_start"], host["nl_j"], host["nl_hist"],
-                                     host["nl_touch"], host["pid"], block, host["x"][:, self.axis])
+                                     host["nl_touch"], host["pid"], block, host["x"][:, self.axis],
+                                     self.lb_col)
         if into is None:
             local = ParticleState(self.be, 0, full.n_walls, full.H, full.contacts.skin,
                                   resort_every=0, mesh=full.slot_tri.shape[1] > 0,
                                   reach=full.contacts.reach)
             local._extra = dict(full._extra)
+            local.contacts.lb_col = self.lb_col
             rebuilds = 0
         else:
             local = into
@@ -201,14 +228,15 @@ class DecomposedDEMSolver(DEMSolver):
         return local
 
     def _load(self, state: ParticleState, rows: Rows, rec: dict, time: float, step: int) -> None:
-        start, j, hist, touch = records_to_csr(rec, rows["pid"])
+        start, j, hist, touch = records_to_csr(rec, rows["pid"], self.lb_col)
         d = dict(rows)
         d.update(nl_start=start, nl_j=j, nl_hist=hist, nl_touch=touch, nl_x_ref=rows["x"].copy())
         state.load_host(d, time, step, contacts_valid=False)
 
     # ------------------------------------------------------------------ per step
     def exchange_halo(self, state: ParticleState) -> None:
-        """Owners send x, v, omega of the particles that are ghosts elsewhere."""
+        """Owners send x, v, omega (and the :attr:`halo_fields`) of the particles that are
+        ghosts elsewhere."""
         if not self._send and not self._recv:
             return
         from mpi4py import MPI
@@ -216,13 +244,16 @@ class DecomposedDEMSolver(DEMSolver):
         t0 = _time.perf_counter()
         be, xp = self.be, self.be.xp
         x, v, w = be.to_host(state.x), be.to_host(state.v), be.to_host(state.w)
+        extra = [be.to_host(getattr(state, k)) for k in self.halo_fields]
+        width = 9 + len(extra)
         reqs, bufs = [], {}
         for r, sl in self._recv.items():
-            bufs[r] = np.empty((sl.stop - sl.start, 9))
+            bufs[r] = np.empty((sl.stop - sl.start, width))
             reqs.append(self.comm.Irecv(bufs[r], source=r, tag=11))
         sends = []
         for r, idx in self._send.items():
-            b = np.ascontiguousarray(np.concatenate([x[idx], v[idx], w[idx]], axis=1))
+            b = np.ascontiguousarray(np.concatenate([x[idx], v[idx], w[idx]]
+                                                    + [a[idx][:, None] for a in extra], axis=1))
             sends.append(b)
             reqs.append(self.comm.Isend(b, dest=r, tag=11))
         MPI.Request.Waitall(reqs)
@@ -231,7 +262,23 @@ class DecomposedDEMSolver(DEMSolver):
             state.x[sl] = xp.asarray(b[:, 0:3])
             state.v[sl] = xp.asarray(b[:, 3:6])
             state.w[sl] = xp.asarray(b[:, 6:9])
+            for c, k in enumerate(self.halo_fields):
+                getattr(state, k)[sl] = xp.asarray(b[:, 9 + c])
         self.timers["halo"] += _time.perf_counter() - t0
+
+    def compute_forces(self, state: ParticleState, dt: float, time: float | None = None) -> None:
+        """The solver's force pass, with the wet contacts' per-step work around it
+        (:class:`~.wet.WetRanks`: collective)."""
+        wet = self.wet_ranks
+        pre = wet.before_forces(state, dt) if wet is not None else None
+        super().compute_forces(state, dt, time)
+        if wet is not None:
+            wet.after_forces(state, pre)
+
+    def film_rows(self, state: ParticleState) -> int:
+        """The owned rows move liquid to and from the wall film cells; a ghost's wall
+        bridges are its owner's (:mod:`.wet`)."""
+        return min(self.n_own, state.n)
 
     def exchange_fields(self, state: ParticleState, names) -> None:
         """Collective: the owners send the per-particle arrays ``names`` (float64, any
@@ -290,7 +337,8 @@ class DecomposedDEMSolver(DEMSolver):
         nl = state.contacts
         responsible = np.arange(n) < n_own
         rec = pair_records(be.to_host(nl.start), be.to_host(nl.j), be.to_host(nl.hist),
-                           be.to_host(nl.touch), host["pid"], responsible, host["x"][:, self.axis])
+                           be.to_host(nl.touch), host["pid"], responsible, host["x"][:, self.axis],
+                           self.lb_col)
         own = take(host, slice(0, n_own))
         if edit is not None:
             own = self._apply_edit(own, edit)
@@ -407,7 +455,8 @@ class DecomposedDEMSolver(DEMSolver):
     def _check_conservation(self, own: Rows, before: Rows) -> None:
         """Every rebuild: the owned counts add up to the particles at the start.  With
         ``check``: every particle is owned exactly once (the ids of the start), with its
-        own liquid of just before this rebuild (``before``: the owned rows it migrated; a
+        own liquid (film, and with liquid bridges the liquid in its bridges) of just
+        before this rebuild (``before``: the owned rows it migrated; a
         spray adds liquid and drying removes it between rebuilds, the migration must
         not) and its mass of the start (of just before the rebuild with
         :attr:`mass_changes`: a layering growth), by id, to the bit
@@ -425,8 +474,11 @@ class DecomposedDEMSolver(DEMSolver):
         def by_id(rows):
             pids = np.concatenate(self.comm.allgather(rows["pid"]))
             order = np.argsort(pids, kind="stable")
-            return (pids[order], np.concatenate(self.comm.allgather(rows["mass"]))[order],
-                    np.concatenate(self.comm.allgather(rows["liquid"]))[order])
+            liquid = np.concatenate(self.comm.allgather(rows["liquid"]))[order]
+            if "bridge_liquid" in rows:  # the liquid in its bridges travels with it too
+                held = np.concatenate(self.comm.allgather(rows["bridge_liquid"]))[order]
+                liquid = np.stack([liquid, held], axis=1)
+            return pids[order], np.concatenate(self.comm.allgather(rows["mass"]))[order], liquid
 
         pids, mass, liquid = by_id(own)
         _, mass1, liquid1 = by_id(before)
@@ -440,9 +492,10 @@ class DecomposedDEMSolver(DEMSolver):
                        f"{'before the migration' if self.mass_changes else 'at the start'} "
                        f"({int(np.count_nonzero(mass != mass1))} particle(s) changed)")
         elif not np.array_equal(liquid, liquid1):
-            bad.append(f"total liquid {math.fsum(liquid)!r} kg, {math.fsum(liquid1)!r} kg before "
-                       f"the migration ({int(np.count_nonzero(liquid != liquid1))} particle(s) "
-                       "changed)")
+            bad.append(f"total liquid {math.fsum(liquid.ravel())!r} kg, {math.fsum(liquid1.ravel())!r} "
+                       f"kg before the migration (films and bridges; "
+                       f"{int(np.count_nonzero(np.any((liquid != liquid1).reshape(len(pids), -1), axis=1)))}"
+                       " particle(s) changed)")
         if bad:
             raise AssertionError("decomposition broke conservation: " + "; ".join(bad))
 
@@ -459,7 +512,7 @@ class DecomposedDEMSolver(DEMSolver):
         pid = be.to_host(state.pid)
         rec = pair_records(be.to_host(nl.start), be.to_host(nl.j), be.to_host(nl.hist),
                            be.to_host(nl.touch), pid, responsible,
-                           be.to_host(state.x)[:, self.axis])
+                           be.to_host(state.x)[:, self.axis], self.lb_col)
         parts = (self.comm.allgather((own, rec)) if everywhere
                  else self.comm.gather((own, rec), root=root))
         if parts is None:

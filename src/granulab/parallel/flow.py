@@ -8,7 +8,10 @@ rebuild_neighbors` with a :class:`~.domain.FlowEdit`).
   removed totals (the ledgers' outflows: mass, liquid, and the tallies other subsystems
   ask for, e.g. the thermal enthalpy) are booked from them on every rank alike (the
   totals summed in id order, the tallies' per-rank sums in rank order), so every rank
-  holds the one-process counters, and rank 0 writes them.
+  holds the one-process counters, and rank 0 writes them.  With liquid bridges the
+  removed particles' bridges rupture first on every rank, ghosts included (their kept
+  partners may be on other ranks: :meth:`.wet.WetRanks.release`), and the liquid they
+  held leaves with them.
 * Pours: the new particles avoid all particles (the owned positions and radii of all
   ranks, allgathered: the placement's overlap tests do not depend on their order), and
   every rank draws them from its copy of the run's generator (every rank built the case
@@ -37,15 +40,20 @@ class FlowRanks:
     """Wires the ``particle_flow`` subsystem to the ranks: its ``after_dem_step`` becomes
     the collective :meth:`after_dem_step` below, on the rank's local state."""
 
-    def __init__(self, subsystem, comm, solver, local, n_owned: Callable[[], int]):
+    def __init__(self, subsystem, comm, solver, local, n_owned: Callable[[], int],
+                 release: Callable | None = None):
         self.sub = subsystem
         self.flow = subsystem.flow
         self.comm = comm
         self.solver = solver
         self.local = local
         self.n_owned = n_owned
-        if self.flow.release is not None:
-            raise AssertionError("pour/outlets under MPI: liquid bridges are not supported")
+        if (self.flow.release is None) != (release is None):
+            raise AssertionError("pour/outlets under MPI: liquid bridges need the ranks' release "
+                                 "(granulab.parallel.wet.WetRanks.release)")
+        #: collective (state, mask over all local rows) -> the removed particles' bridge
+        #: shares [kg] summed over the ranks, their bridges ruptured (liquid bridges)
+        self.release = release
         subsystem.after_dem_step = self.after_dem_step
 
     def after_dem_step(self, step: int, time: float) -> None:
@@ -78,6 +86,8 @@ class FlowRanks:
                 continue
             order = np.argsort(ids, kind="stable")
             flow.removed["mass"] += float(np.concatenate([p[1] for p in parts])[order].sum())
+            if self.release is not None:  # their bridges rupture first, on every rank
+                flow.removed["liquid"] += self.release(st, np.isin(be.to_host(st.pid), ids))
             flow.removed["liquid"] += float(np.concatenate([p[2] for p in parts])[order].sum())
             for i, key in enumerate(flow.tallies):
                 total = 0.0

@@ -22,8 +22,11 @@ particles with their global sums reduced over the ranks (:mod:`.spray`); so does
 thermal subsystem (:mod:`.thermal`).  The analysis probes sample the gathered state on
 rank 0 (one gather per sample step).  Pour / outlets insert and remove particles on
 their owners' ranks (:mod:`.flow`): the mirror then takes the gathered rows in id order.
-Not supported yet under MPI (a clear error, exit code 2): the droplet spray, wet
-contacts, a GPU backend.
+Wet contacts (liquid bridges, wall film cells, the wet restitution) run on the local
+states with the ghosts' films refreshed every step, the bridges' shares across a cut
+and the wall film cells made the same on every rank (:mod:`.wet`).
+Not supported yet under MPI (a clear error, exit code 2): the droplet spray, a GPU
+backend.
 """
 from __future__ import annotations
 
@@ -43,6 +46,7 @@ from .flow import FlowRanks
 from .gas import OwnedVoidFraction
 from .spray import SprayRanks
 from .thermal import ThermalRanks
+from .wet import WetRanks
 
 log = logging.getLogger(__name__)
 
@@ -68,14 +72,6 @@ class ParallelSimulation(Simulation):
         self._stop_flag = False
         super().__init__(case, out_dir=out_dir, device=device, resume=resume)
         par = self.case.parallel or ParallelSettings()
-        keys = {"wet": "wet contacts (dem.cohesion = \"liquid_bridge\" / restitution_wet: bridges "
-                       "across the cut are not exchanged)"}
-        bad = [k for n, k in keys.items() if self.context.get(n) is not None]
-        if bad:
-            raise ParallelUnsupported(
-                f"case {self.case.case.name!r}: {' and '.join(bad)} not supported under MPI yet "
-                "(allowed under mpirun: DEM, gas and coupling, the continuous sprays, thermal, "
-                "pour/outlets, probes; run this case on one process)", key=bad[0], file=self.case.source)
         spray = self.subsystem("spray")
         if spray is not None and spray.spray.droplets:
             raise ParallelUnsupported(
@@ -91,6 +87,8 @@ class ParallelSimulation(Simulation):
         solver = DecomposedDEMSolver(self.model, self.backend, comm, axis=AXES[par.axis],
                                      rebalance=par.rebalance, check=par.check)
         solver.coupled = self.dem.solver.coupled
+        wet = self.subsystem("wet")
+        self._wet = WetRanks(wet, comm, solver, self.dem.solver) if wet is not None else None
         if self.coupler is not None:
             self.coupler._ensure_mean_diameter()  # <d> of all particles, not of one slab
         self.local = solver.localize(self.mirror)
@@ -117,7 +115,8 @@ class ParallelSimulation(Simulation):
                 self.sync_mirror(everywhere=True)
             thermal.at_start = thermal_start
         flow = self.subsystem("particle_flow")
-        self._flow = (FlowRanks(flow, comm, solver, self.local, lambda: solver.n_own)
+        release = self._wet.release if self._wet is not None and self._wet.bridges else None
+        self._flow = (FlowRanks(flow, comm, solver, self.local, lambda: solver.n_own, release)
                       if flow is not None else None)
         probes = self.subsystem("probes")
         if probes is not None and probes.every:
@@ -174,7 +173,7 @@ class ParallelSimulation(Simulation):
             a = self.backend.to_host(getattr(m, k)).copy()
             a[at] = v
             setattr(m, k, xp.asarray(a))
-        start, j, hist, touch = records_to_csr(rec, self._mirror_pid)
+        start, j, hist, touch = records_to_csr(rec, self._mirror_pid, m.contacts.lb_col)
         m.contacts.load(start, j, hist, touch, self.backend.to_host(m.x).copy(), valid=False)
         m.contacts.rebuilds = self.local.contacts.rebuilds
         m.time = self.local.time
@@ -185,7 +184,7 @@ class ParallelSimulation(Simulation):
         id order) with the pairs' history (a half list marked for rebuild)."""
         m = self.mirror
         d = dict(rows)
-        start, j, hist, touch = records_to_csr(rec, rows["pid"])
+        start, j, hist, touch = records_to_csr(rec, rows["pid"], m.contacts.lb_col)
         d.update(nl_start=start, nl_j=j, nl_hist=hist, nl_touch=touch, nl_x_ref=rows["x"].copy())
         m.load_host(d, self.local.time, self.local.step_count, contacts_valid=False)
         m.contacts.rebuilds = self.local.contacts.rebuilds
@@ -288,6 +287,8 @@ class ParallelSimulation(Simulation):
         mine = {"rank": self.rank, "owned": owned, "ghosts": ghosts,
                 "migrated": s.migrated, "halo_s": s.timers["halo"],
                 "rebuild_s": s.timers["migration"]}
+        if self._wet is not None and self._wet.bridges:
+            mine.update(self._wet.info())
         ranks = self.comm.gather(mine, root=0)
         if ranks is None:
             return None

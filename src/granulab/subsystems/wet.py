@@ -179,14 +179,16 @@ class WetSubsystem(Subsystem):
         st.liquid[...] = be.xp.asarray(self.section.initial_liquid * vol * rho_l)
 
     def _ledger(self, ctx: RunContext) -> None:
-        led, xp = ctx.ledger("liquid", "kg"), self.be.xp
+        # the stocks read the run's particle state (under MPI the gathered one, not a
+        # rank's slab: granulab.parallel.wet), as the spray's stock does
+        led, xp, st = ctx.ledger("liquid", "kg"), self.be.xp, ctx.state
         if "on_particles" not in led.stocks():
-            led.add_stock("on_particles", lambda: float(xp.sum(ctx.state.liquid)) if ctx.state.n else 0.0)
+            led.add_stock("on_particles", lambda: float(xp.sum(st.liquid)) if st.n else 0.0)
             flow = self.dem.flow
             if flow.outlets:
                 led.add_flow("outlets", OUTFLOW, lambda: flow.removed["liquid"])
         if self.bridges:
-            led.add_stock("bridges", lambda: float(xp.sum(ctx.state.bridge_liquid)) if ctx.state.n else 0.0)
+            led.add_stock("bridges", lambda: float(xp.sum(st.bridge_liquid)) if st.n else 0.0)
             solver = self.dem.solver
             led.add_stock("on_wall_films", lambda: float(xp.sum(solver.wall_film)))
         self.led = led
