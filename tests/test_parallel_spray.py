@@ -135,17 +135,19 @@ def test_sprayed_decomposed_run_resumes_bit_identically(sprayed, tmp_path):
     assert np.array_equal(pa["t_out"], pb["t_out"])
 
 
-def test_droplet_spray_is_refused_under_mpi_by_name(tmp_path):
-    """The discrete droplet model stays on one process: a CaseError naming the file, the
-    key spray.model, its value and the models allowed under MPI (exit code 2 from the
-    CLI)."""
+def test_droplets_with_wet_contacts_are_refused_under_mpi_by_name(tmp_path):
+    """The droplet spray runs under MPI (tests/test_parallel_droplets.py), but not together
+    with wet contacts (the droplets that reach a wall would wet its film cells, which the
+    ranks do not share): a CaseError naming the file, the key spray.model and what is
+    allowed (exit code 2 from the CLI), whether or not wet contacts alone are allowed."""
     from granulab.errors import CaseError
     from granulab.parallel.simulation import ParallelSimulation
     from test_parallel import SelfComm
+    from test_parallel_droplets import droplet_case
 
-    case = _write_case(tmp_path)
-    case.write_text(case.read_text() + SPRAY.format(model="droplets")
-                    + "\n[spray.droplets]\ndiameter = 1e-4\nrate = 1000.0\n")
-    with pytest.raises(CaseError, match=r"case\.toml: \[spray\.model\] .*\"droplets\" is not "
-                                        r"supported under MPI.*\"zone\", \"nozzle_zone\", \"raycast\""):
+    case = droplet_case(tmp_path, wet=True)
+    with pytest.raises(CaseError, match=r"case\.toml: \[spray\.model\] .*\"droplets\" together "
+                                        r"with wet contacts .*not supported under MPI.*allowed "
+                                        r"under mpirun: the droplets without wet contacts"):
         ParallelSimulation(case, out_dir=tmp_path / "out", comm=SelfComm())
+    assert not (tmp_path / "out").exists()

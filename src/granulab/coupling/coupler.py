@@ -112,11 +112,7 @@ class CFDDEMCoupler:
         eps = g.grid.interior(g.eps_new if g._eps_pending else g.eps_old).reshape(-1)
         if self._cell_fields is None or self._cell_fields[0] != g.step_count:
             # the gas changes only in its steps: compute once per gas step, reuse until the next
-            # the gas fraction and beta of the step that made vel and pressure
-            eps_step = g.grid.interior(g.eps_old)
-            self._cell_fields = (g.step_count, self.fields.velocity(g.vel, eps_step),
-                                 self.fields.pressure_gradient(g.pressure, eps_step, g.beta,
-                                                               self._rho_gravity))
+            self._cell_fields = self._step_fields()
         _, u, gp = self._cell_fields
         self._u_cell = u
         gas_to_particle_body(self.be, st.n, cell=self.vf.cell, weight=self.vf.weight,
@@ -125,11 +121,21 @@ class CFDDEMCoupler:
             pressure_force=int(self.settings.pressure_force), update_beta=int(update_beta),
             beta_p=st.drag_beta, u_gas=st.u_gas, f_ext=st.f_ext, eps_p=st.eps_p)
 
+    def _step_fields(self):
+        """(gas step, cell velocity (ncell, 3) [m/s], cell pressure gradient (ncell, 3)
+        [Pa/m]) of the gas's last step, with the gas fraction and beta of that step."""
+        g = self.gas
+        eps_step = g.grid.interior(g.eps_old)
+        return (g.step_count, self.fields.velocity(g.vel, eps_step),
+                self.fields.pressure_gradient(g.pressure, eps_step, g.beta, self._rho_gravity))
+
     def gas_cells(self):
         """(u (nx, ny, nz, 3) cell-centred gas velocity [m/s], grid origin (3,), spacing (3,)
-        [m]) of the last gas step, or None before the first (for the spray droplets)."""
+        [m]) of the last gas step (for the spray droplets).  After a restore, before the
+        next gas step, they are computed from the restored gas: the fields the run that
+        wrote the checkpoint held (the droplets flew through still gas there before)."""
         if self._cell_fields is None:
-            return None
+            self._cell_fields = self._step_fields()
         g = self.gas.grid
         return (self._cell_fields[1].reshape(*g.shape, 3), np.asarray(g.origin, float),
                 np.asarray(g.spacing, float))

@@ -19,11 +19,14 @@ mirror from another run as on one process.
 
 The continuous sprays (``zone``, ``nozzle_zone``, ``raycast``) act on each rank's owned
 particles with their global sums reduced over the ranks (:mod:`.spray`); so does the
-thermal subsystem (:mod:`.thermal`).  The analysis probes sample the gathered state on
-rank 0 (one gather per sample step).  Pour / outlets insert and remove particles on
+thermal subsystem (:mod:`.thermal`).  The droplet spray (``droplets``): every rank
+creates and flies all droplets among its owned particles and the ranks agree on each
+droplet's first event (one allgather per step, :mod:`.spray`); the owners deposit, the
+droplet ledger and events are the same on every rank (rank 0 writes them).  The
+analysis probes sample the gathered state on rank 0 (one gather per sample step).  Pour / outlets insert and remove particles on
 their owners' ranks (:mod:`.flow`): the mirror then takes the gathered rows in id order.
-Not supported yet under MPI (a clear error, exit code 2): the droplet spray, wet
-contacts, a GPU backend.
+Not supported yet under MPI (a clear error, exit code 2): wet contacts, the droplet
+spray together with wet contacts, a GPU backend.
 """
 from __future__ import annotations
 
@@ -67,6 +70,15 @@ class ParallelSimulation(Simulation):
         self.rank = comm.Get_rank()
         self._stop_flag = False
         super().__init__(case, out_dir=out_dir, device=device, resume=resume)
+        spray = self.subsystem("spray")
+        if spray is not None and spray.spray.droplets and self.context.get("wet") is not None:
+            raise ParallelUnsupported(
+                f"case {self.case.case.name!r}: spray.model = \"droplets\" together with wet "
+                "contacts (dem.cohesion = \"liquid_bridge\" / restitution_wet) is not supported "
+                "under MPI yet (the droplets that reach a wall would wet its film cells, which "
+                "the ranks do not share); allowed under mpirun: the droplets without wet "
+                "contacts; run this case on one process", key="spray.model", file=self.case.source)
+
         par = self.case.parallel or ParallelSettings()
         keys = {"wet": "wet contacts (dem.cohesion = \"liquid_bridge\" / restitution_wet: bridges "
                        "across the cut are not exchanged)"}
@@ -76,14 +88,6 @@ class ParallelSimulation(Simulation):
                 f"case {self.case.case.name!r}: {' and '.join(bad)} not supported under MPI yet "
                 "(allowed under mpirun: DEM, gas and coupling, the continuous sprays, thermal, "
                 "pour/outlets, probes; run this case on one process)", key=bad[0], file=self.case.source)
-        spray = self.subsystem("spray")
-        if spray is not None and spray.spray.droplets:
-            raise ParallelUnsupported(
-                f"case {self.case.case.name!r}: spray.model = \"droplets\" is not supported under "
-                "MPI yet (the droplets would have to find their particles on other ranks); "
-                "allowed under mpirun: spray.model = \"none\", \"zone\", \"nozzle_zone\", "
-                "\"raycast\"; run this case on one process", key="spray.model",
-                file=self.case.source)
         self.mirror = self.state
         self._mirror_pid = self.backend.to_host(self.mirror.pid).copy()
         # mirror row of the k-th smallest id (the built particles' ids are their rows)

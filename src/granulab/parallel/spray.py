@@ -1,4 +1,4 @@
-"""The continuous spray models over MPI ranks (``zone``, ``nozzle_zone``, ``raycast``;
+"""The spray models over MPI ranks (``zone``, ``nozzle_zone``, ``raycast``, ``droplets``;
 ``none`` tracks only): each rank tracks the spray zone and deposits liquid on its *owned*
 particles; the global quantities (:mod:`granulab.spray.ranks`) are reduced over the ranks
 with every rank adding the same numbers in the same order, so all ranks book the same
@@ -19,8 +19,22 @@ one order (relative 1e-16 a step; tests/test_parallel_spray.py measures it).
 
 The spray-zone passes (``spray_passes`` events) are drained from every rank's owned
 rows together (:meth:`SprayRanks.drain`) and written by rank 0 in the one-process order
-(exit time, then id).  The discrete droplet model (``model = "droplets"``) is not
-supported under MPI: its droplets would have to find their particles on other ranks.
+(exit time, then id).
+
+The discrete droplets (``model = "droplets"``, :mod:`granulab.spray.droplets`): every
+rank creates all droplets (the same seeded RNG) and flies them through the replicated
+gas among its owned particles, with the sub-step bound of all particles (the count and
+largest radius over the ranks, :meth:`RankSums.extent`).  Up to a droplet's first event
+anywhere its path is the same on every rank, so the ranks' first events compare exactly
+by (sub-step, path parameter): one allgather per step, and every rank keeps the first
+over the ranks (:func:`first_droplet_events`; equal parameters: a particle before a wall
+before the domain box, then the lowest particle id, as the one-process kernel orders
+them).  The owner of the particle hit deposits on it; every rank books the same removal
+(position, time, fate, particle id), so the droplet arrays, the ledger, the wall
+tallies and the events are the same on every rank, and rank 0 writes the events.
+Against the one-process run the droplets meet the same particles where the particle
+positions and the gas agree (they differ by the round-off of the force and gas-source
+sums: tests/test_parallel_droplets.py measures it).
 """
 from __future__ import annotations
 
@@ -51,6 +65,18 @@ class RankSums:
         host = np.ascontiguousarray(self.be.to_host(values), dtype=np.float64)
         return self.be.xp.asarray(rank_ordered_sum(self.comm, host))
 
+    def extent(self, n: int, r_max: float) -> tuple[int, float]:
+        """Collective: (particle count, largest radius [m]) over the ranks (exact)."""
+        parts = self.comm.allgather((int(n), float(r_max)))
+        return sum(p[0] for p in parts), max(p[1] for p in parts)
+
+    def first_events(self, records: dict):
+        """Collective: this rank's droplet events of the step (:func:`first_droplet_events`
+        fields) to the first event of every droplet over the ranks; returns (the winning
+        records in slot order, (k,) bool: the record is this rank's)."""
+        win, rank = first_droplet_events(self.comm.allgather(records))
+        return win, rank == self.comm.Get_rank()
+
     def first_hits(self, hit, t_hit, pid):
         """Collective: keep the rays whose nearest particle over all ranks is this rank's
         (entry distance, then id); returns (hit (R,) local index or -1, rays that hit
@@ -70,6 +96,22 @@ class RankSums:
         won = (h >= 0) & (t == best_t) & (p == best_p)
         missed = int(np.count_nonzero(~np.isfinite(best_t)))
         return xp.asarray(np.where(won, h, -1)), missed
+
+
+def first_droplet_events(parts: list[dict]) -> tuple[dict, np.ndarray]:
+    """The first event of each droplet over the ranks' records ``parts`` (one dict per
+    rank, arrays (k_r,): ``slot`` droplet slot, ``sub`` sub-step, ``s`` path parameter,
+    ``fate`` 0 particle / 1 wall / 2 domain exit, ``id`` particle id or wall index (-1),
+    plus any per-record payload: ``row``, ``t``, ``x`` (k_r, 3), ...).  The order is the
+    one-process kernel's: earlier sub-step, smaller parameter, then fate, then lower id.
+    Returns (the winners' records sorted by slot, the rank each came from)."""
+    rank = np.concatenate([np.full(len(p["slot"]), r, dtype=np.int64) for r, p in enumerate(parts)])
+    cat = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+    order = np.lexsort((cat["id"], cat["fate"], cat["s"], cat["sub"], cat["slot"]))
+    if order.size:
+        slot = cat["slot"][order]
+        order = order[np.r_[True, slot[1:] != slot[:-1]]]
+    return {k: v[order] for k, v in cat.items()}, rank[order]
 
 
 class SprayRanks:
@@ -120,10 +162,18 @@ class SprayRanks:
 
     def drain(self) -> None:
         """Collective: every rank's completed passes (owned rows) to rank 0's results.h5,
-        in exit-time then id order as on one process; the dropped-pass count summed."""
+        in exit-time then id order as on one process; the dropped-pass count summed.  The
+        removed droplets (the same on every rank) are drained on all, written by rank 0."""
+        drops = self.sp.drain_droplet_events()
         t = self.sp.tracker
-        if t is None:
-            return
+        if t is not None:
+            self._drain_passes(t)
+        out = self.sub.ctx.outputs
+        if drops is not None and len(drops["t_born"]) and self.rank == 0 and out is not None \
+                and out.store is not None:
+            out.store.append_events("droplets", {"time": drops["t_removed"], **drops})
+
+    def _drain_passes(self, t) -> None:
         d0 = t.dropped
         table = t.drain()
         parts = self.comm.gather((table, t.dropped - d0), root=0)

@@ -47,11 +47,20 @@ Why the swept test rather than a step-length limit: the segment-sphere test is e
 the sub-step's straight path at any step size, so a droplet cannot tunnel through a
 particle however fast it flies (a limit of half of ``r_p + r_d`` costs ~13 sub-steps for a
 30 m/s droplet over a 2e-4 s CFD step among 1.8 mm particles, and is still only
-approximate).  Ties go to the particle (then the lowest index).  The sub-step length is
-still bounded by the particle cell size (so a path touches at most 4 x 4 x 4 cells) and,
-with a gas field, by half a gas cell (the gas velocity is sampled at least twice per
-cell); a finer ``substep_length`` may be given.  The particles are frozen during the
+approximate).  Ties go to the particle (then the lowest particle id: not the lowest row,
+which the DEM's periodic spatial re-sort reorders, so the same droplet would otherwise
+pick another of two equally near particles after a re-sort, or on another MPI rank).
+The sub-step length is still bounded by the particle cell size (so a path touches at
+most 4 x 4 x 4 cells) and, with a gas field, by half a gas cell (the gas velocity is
+sampled at least twice per cell); a finer ``substep_length`` may be given.  The particles are frozen during the
 step (their displacement over a CFD step is much smaller than their radius).
+
+Under MPI (:mod:`granulab.parallel.spray`) every rank creates and flies all droplets
+(the same seeded RNG, the gas replicated) among its *owned* particles; the ranks then
+agree on each droplet's first event, the one of the one-process run (:meth:`_agree`):
+the earliest (sub-step, path parameter) over the ranks, a particle before a wall before
+the domain box at equal parameter, then the lowest particle id.  Each owner deposits on
+its own particles; the droplet arrays, ledgers and events are the same on every rank.
 
 Ledger: every droplet is counted once, so ``sprayed = on particles + on walls +
 airborne + lost`` holds exactly in counts and to round-off in mass (:meth:`ledger`;
@@ -83,6 +92,7 @@ from .droplet_physics import (
     wall_segment_entry,
 )
 from .liquid import droplet_footprint_area, wetted_fraction_after
+from .ranks import OneProcess
 
 log = logging.getLogger(__name__)
 
@@ -99,17 +109,20 @@ _EVENT_FIELDS = ("t_born", "t_removed", "fate", "pid", "wall", "x")
 
 
 @kernel
-def droplet_step_body(k, x, v, d, mass, t_born, alive, fate, hit, t_hit, t, dt,
-                      p_x, p_r, cell_lo, inv_cell, dims, cell_start, cell_particles,
+def droplet_step_body(k, x, v, d, mass, t_born, alive, fate, hit, t_hit, sub_hit, s_hit, t, dt,
+                      p_x, p_r, p_id, cell_lo, inv_cell, dims, cell_start, cell_particles,
                       wall_type, wall_params, dom_lo, dom_hi, u_cells, g_lo, g_h, has_gas,
                       rho_g, mu_g, gravity, substep_length, max_substeps):
     """Fly droplet k over the part of [t, t + dt] after its birth; stop at its first event.
 
     Droplets: x, v (M, 3) [m, m/s]; d, mass, t_born (M,) [m, kg, s]; alive (M,) int8.
     Outputs: fate (M,) int8 (-1 still flying, 0 particle, 1 wall, 2 left domain); hit
-    (M,) int64 particle or wall index; t_hit (M,) [s] removal time.  Particles: p_x
-    (N, 3), p_r (N,) [m], binned in the grid cell_lo (3,), inv_cell [1/m], dims (3,)
-    int64 with CSR cell_start (ncell + 1,), cell_particles (N,).  Walls: wall_type
+    (M,) int64 particle or wall index; t_hit (M,) [s] removal time; sub_hit (M,) int64
+    the sub-step of the event (1, 2, ...) and s_hit (M,) [-] its path parameter in that
+    sub-step (the exact order of two events: :mod:`granulab.parallel.spray`).  Particles:
+    p_x (N, 3), p_r (N,) [m], p_id (N,) int64 (equal entries go to the lower id), binned
+    in the grid cell_lo (3,), inv_cell [1/m], dims (3,) int64 with CSR cell_start
+    (ncell + 1,), cell_particles (N,).  Walls: wall_type
     (n_w,) int32, wall_params (n_w, P).  Domain box dom_lo, dom_hi (3,) [m].  Gas:
     u_cells (nx, ny, nz, 3) [m/s] cell-centred on g_lo, g_h (3,) when has_gas == 1.
     rho_g [kg/m^3], mu_g [Pa s], gravity (3,) [m/s^2]; substep_length [m] bounds the
@@ -175,7 +188,7 @@ def droplet_step_body(k, x, v, d, mass, t_born, alive, fate, hit, t_hit, t, dt,
                                 j = cell_particles[q]
                                 s = segment_sphere_entry(px, py, pz, qx, qy, qz, p_x[j, 0],
                                                          p_x[j, 1], p_x[j, 2], p_r[j] + r_d)
-                                if s >= 0.0 and (s < s_best or (s == s_best and j < idx)):
+                                if s >= 0.0 and (s < s_best or (s == s_best and p_id[j] < p_id[idx])):
                                     s_best = s
                                     what = 0
                                     idx = j
@@ -197,6 +210,8 @@ def droplet_step_body(k, x, v, d, mass, t_born, alive, fate, hit, t_hit, t, dt,
                 fate[k] = what
                 hit[k] = idx
                 t_hit[k] = t_cur + s_best * h
+                sub_hit[k] = n_sub
+                s_hit[k] = s_best
                 alive[k] = 0
                 break
             px = qx
@@ -357,6 +372,9 @@ class DropletSpray:
         #: have cells: liquid bridges); those count as ``on_wall_films`` (a stock there)
         self.wall_sink = None
         self._events: list[dict[str, np.ndarray]] = []
+        #: where the particles are (:mod:`.ranks`): all here, or one MPI rank's owned rows
+        #: (every rank then flies all droplets and the ranks agree on each one's first event)
+        self.ranks = OneProcess()
 
     # --- storage ---------------------------------------------------------------------
     def _allocate(self, capacity: int) -> None:
@@ -367,6 +385,8 @@ class DropletSpray:
         self._fate = xp.full(capacity, FATE_NONE, dtype=np.int8)
         self._hit = xp.full(capacity, -1, dtype=np.int64)
         self._t_hit = xp.zeros(capacity)
+        self._sub_hit = xp.zeros(capacity, dtype=np.int64)
+        self._s_hit = xp.zeros(capacity)
 
     def _grow(self, needed: int) -> None:
         """Double the capacity until ``needed`` slots fit; in-use slots are kept."""
@@ -446,10 +466,11 @@ class DropletSpray:
         be, xp = self.be, self.be.xp
         n = int(radius.shape[0])
         span = self.domain_hi - self.domain_lo
-        r_max = float(radius.max()) if n else 0.0
+        # the cell size (it bounds the sub-steps) from all particles, on every rank alike
+        n_all, r_max = self.ranks.extent(n, float(radius.max()) if n else 0.0)
         cell = max(2.0 * (r_max + 0.5 * self.d_d), 1e-300)
         dims = np.maximum(np.floor(span / cell).astype(np.int64), 1)
-        while dims.prod() > max(8 * n, 64):  # dilute: coarser cells, same correctness
+        while dims.prod() > max(8 * n_all, 64):  # dilute: coarser cells, same correctness
             cell *= 1.26
             dims = np.maximum(np.floor(span / cell).astype(np.int64), 1)
         cell = max(cell, float(np.max(span / dims)))  # the cells cover the box
@@ -470,12 +491,15 @@ class DropletSpray:
 
         Particles (device arrays, frozen during the step): x (N, 3) [m], radius (N,) [m],
         pid (N,) int64 (recorded in the events); updated in place: liquid (N,) [kg] and
-        spray (N, 3) [received mass kg, hits, wetted fraction].  Gas: u_cells
+        spray (N, 3) [received mass kg, hits, wetted fraction].  On an MPI rank
+        (:attr:`ranks`) only its first ``ranks.n_owned(N)`` rows are hit.  Gas: u_cells
         (nx, ny, nz, 3) [m/s] cell-centred on the grid grid_lo (3,), grid_h (3,) [m];
         None: still gas.  Returns this step's counts (created, on_particles, on_walls,
         lost).
         """
         be, xp = self.be, self.be.xp
+        k = self.ranks.n_owned(int(radius.shape[0]))
+        x, radius, pid, liquid, spray = x[:k], radius[:k], pid[:k], liquid[:k], spray[:k]
         created = self._create(t, dt)
         lo, inv_cell, dims, cell, cell_start, cell_particles = self._particle_grid(x, radius)
         sub = min(self.substep_length, cell)
@@ -491,20 +515,54 @@ class DropletSpray:
             g_h = xp.asarray(g_h_host)
         droplet_step_body(be, self.m, x=self.x, v=self.v, d=self.d, mass=self.mass,
             t_born=self.t_born, alive=self.alive, fate=self._fate, hit=self._hit, t_hit=self._t_hit,
-            t=float(t), dt=float(dt), p_x=x, p_r=radius, cell_lo=lo, inv_cell=inv_cell, dims=dims,
-            cell_start=cell_start, cell_particles=cell_particles, wall_type=self._wall_type,
+            sub_hit=self._sub_hit, s_hit=self._s_hit, t=float(t), dt=float(dt), p_x=x, p_r=radius,
+            p_id=pid, cell_lo=lo, inv_cell=inv_cell, dims=dims, cell_start=cell_start,
+            cell_particles=cell_particles, wall_type=self._wall_type,
             wall_params=self._wall_params, dom_lo=self._dom_lo, dom_hi=self._dom_hi, u_cells=gas,
             g_lo=g_lo, g_h=g_h, has_gas=has_gas, rho_g=self.rho_g, mu_g=self.mu_g,
             gravity=self._gravity, substep_length=float(sub), max_substeps=self.max_substeps)
-        out = self._account(pid, radius, liquid, spray)
+        event_pid = self._agree(pid) if self.ranks.collective else None
+        out = self._account(pid, radius, liquid, spray, event_pid)
         out["created"] = created
         self.steps += 1
         if self.compact_every > 0 and self.steps % self.compact_every == 0:
             self.compact()
         return out
 
-    def _account(self, pid, radius, liquid, spray) -> dict[str, int]:
-        """Host side of a step: events, particle deposits, wall and overspray tallies."""
+    def _agree(self, pid):
+        """Collective (a decomposed run, every rank flying all droplets among its owned
+        particles): each droplet's first event over the ranks (``ranks.first_events``)
+        written into every rank's droplet arrays alike (fate, time, position, velocity;
+        ``hit`` the local row where this rank owns the particle hit, else -1).  Returns
+        the removed droplets' particle ids (slot order, -1 for walls and exits)."""
+        be, xp = self.be, self.be.xp
+        h = be.to_host
+        rem = xp.nonzero(self._fate[:self.m] >= 0)[0]
+        fate = h(self._fate[rem]).astype(np.int64)
+        row = h(self._hit[rem]).astype(np.int64)
+        ident = row.copy()
+        on_p = fate == FATE_PARTICLE
+        if np.any(on_p):
+            ident[on_p] = h(pid[xp.asarray(row[on_p])])
+        win, mine = self.ranks.first_events({
+            "slot": h(rem).astype(np.int64), "sub": h(self._sub_hit[rem]), "s": h(self._s_hit[rem]),
+            "fate": fate, "id": ident, "row": row, "t": h(self._t_hit[rem]),
+            "x": h(self.x[rem]), "v": h(self.v[rem])})
+        if win["slot"].size:
+            slots = xp.asarray(win["slot"])
+            self._fate[slots] = xp.asarray(win["fate"].astype(np.int8))
+            self._hit[slots] = xp.asarray(np.where((win["fate"] == FATE_PARTICLE) & ~mine, -1,
+                                                   win["row"]))
+            self._t_hit[slots] = xp.asarray(win["t"])
+            self.x[slots] = xp.asarray(win["x"])
+            self.v[slots] = xp.asarray(win["v"])
+            self.alive[slots] = 0
+        return np.where(win["fate"] == FATE_PARTICLE, win["id"], -1)
+
+    def _account(self, pid, radius, liquid, spray, event_pid=None) -> dict[str, int]:
+        """Host side of a step: events, particle deposits, wall and overspray tallies.
+        ``event_pid``: the removed droplets' particle ids agreed over the ranks
+        (:meth:`_agree`; deposits then only on this rank's rows, ``hit >= 0``)."""
         be, xp = self.be, self.be.xp
         removed = xp.nonzero(self._fate[:self.m] >= 0)[0]
         n_rem = int(removed.shape[0])
@@ -514,6 +572,8 @@ class DropletSpray:
         fate_d = self._fate[removed]
         hit_d = self._hit[removed]
         on_p = fate_d == FATE_PARTICLE
+        if event_pid is not None:
+            on_p &= hit_d >= 0  # the particles hit on another rank are deposited there
         hit_p = hit_d[on_p]
         if int(hit_p.shape[0]):
             particles, hits = xp.unique(hit_p, return_counts=True)
@@ -522,8 +582,8 @@ class DropletSpray:
                 liquid=liquid, spray=spray)
         fate = be.to_host(fate_d).astype(np.int8)
         hit = be.to_host(hit_d)
-        pid_h = np.full(n_rem, -1, dtype=np.int64)
-        if int(hit_p.shape[0]):
+        pid_h = np.full(n_rem, -1, dtype=np.int64) if event_pid is None else event_pid
+        if event_pid is None and int(hit_p.shape[0]):
             pid_h[fate == FATE_PARTICLE] = be.to_host(pid[hit_p])
         wall = np.where(fate == FATE_WALL, hit, -1).astype(np.int64)
         if self.n_walls:

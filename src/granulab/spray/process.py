@@ -102,6 +102,8 @@ class SprayProcess:
         self.ranks = ranks
         if self.continuous is not None:
             self.continuous.ranks = ranks
+        for d in self.droplets:
+            d.ranks = ranks
 
     def _continuous_model(self, sp):
         from .liquid import Nozzle

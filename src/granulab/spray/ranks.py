@@ -6,7 +6,10 @@ global: the zone model's total cross-section of the particles inside the zone (t
 spray rate is shared over them), the nozzle-zone model's per-level cross-section sums
 (the shadowing recursion) and, for the ray caster, which particle a ray meets first.
 The models ask this object for them, so the one-process code path is unchanged (the
-local value is the global one) and a decomposed run reduces them over the ranks.
+local value is the global one) and a decomposed run reduces them over the ranks.  The
+droplet model (:mod:`.droplets`) asks for the particle count and largest radius over all
+particles (its cell size bounds the sub-steps, so every rank flies the droplets alike)
+and, on ranks only (``collective``), for each droplet's first event over the ranks.
 """
 from __future__ import annotations
 
@@ -31,3 +34,8 @@ class OneProcess:
         the number of rays that hit nothing anywhere, or None (count the -1 entries).
         One process: the caster's own first hits."""
         return hit, None
+
+    def extent(self, n: int, r_max: float) -> tuple[int, float]:
+        """(particle count, largest radius [m]) over the ranks, given this process's
+        ``n`` rows and their largest radius: on one process, the same."""
+        return n, r_max
