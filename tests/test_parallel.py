@@ -240,7 +240,8 @@ def test_decomposed_run_matches_the_single_process_bed(runs):
     rows equal to the 10 digits of stats.csv.  Asserted with margin for a chaotic
     amplification on another CPU: positions 1e-12 m, velocities 1e-9 m/s, the stats
     (bed height, mean height, kinetic energy, mean speed, gas pressure drop: the gas
-    sees the same particles) 1e-9 relative, contacts and collisions equal."""
+    sees the same particles) 1e-9 relative, contacts and collisions equal; the bed's
+    <d> equal to the bit and the CT_NOW contact tallies (below) as on one process."""
     import csv
 
     def rows(d):
@@ -256,11 +257,23 @@ def test_decomposed_run_matches_the_single_process_bed(runs):
             assert float(b[key]) == pytest.approx(float(a[key]), rel=1e-9, abs=1e-15), key
         assert float(a["contacts"]) == float(b["contacts"])
         assert float(a["collisions"]) == float(b["collisions"])
-    _, fs = _final(runs / "serial")
-    _, fp = _final(runs / "par")
+    cs, fs = _final(runs / "serial")
+    cp, fp = _final(runs / "par")
     assert np.array_equal(fs["pid"], fp["pid"])
     assert np.max(np.abs(fs["x"] - fp["x"])) < 1e-12
     assert np.max(np.abs(fs["v"] - fp["v"])) < 1e-9
+    # the bed's <d> (taken at the start, collective under MPI) to the bit
+    assert cp.meta["coupling"]["d_mean"] == cs.meta["coupling"]["d_mean"] == float(2.0 * np.mean(fs["radius"]))
+    # the CT_NOW tallies (owned pair contacts now, their |F_n| and |F_t| sums): a pair
+    # across the cut once, on the rank owning its lower id.  Measured: 107 contacts on
+    # both (they overcounted before), the force sums 5.5e-10 and 3.2e-9 relative apart
+    # (the overlaps of the 1e-16 m apart positions); asserted 1e-6
+    from granulab.dem.forces import CT_NOW_COUNT, CT_NOW_FN, CT_NOW_FT
+
+    now_s, now_p = fs["coll"][:, CT_NOW_COUNT].sum(), fp["coll"][:, CT_NOW_COUNT].sum()
+    assert now_s == now_p == float(p[-1]["contacts"]) > 50
+    for c in (CT_NOW_FN, CT_NOW_FT):
+        assert math.fsum(fp["coll"][:, c]) == pytest.approx(math.fsum(fs["coll"][:, c]), rel=1e-6)
 
 
 def _touching_pairs(d: Path) -> dict:

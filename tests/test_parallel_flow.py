@@ -182,6 +182,12 @@ def test_pour_outlet_resume_on_two_ranks_is_bit_identical(runs):
         assert va.dtype == vb.dtype and np.array_equal(va, vb), k
     assert a.meta["flow"] == b.meta["flow"] and a.meta["rng"] == b.meta["rng"]
     assert (runs / "par" / "stats.csv").read_text() == (runs / "stopped" / "stats.csv").read_text()
+    # parallel.json of the resumed process: the run's totals over the ranks (restored
+    # from the checkpoint), not the particles it poured and removed itself
+    ia, ib = (json.loads((runs / d / "parallel.json").read_text()) for d in ("par", "stopped"))
+    assert (ib["inserted"], ib["removed"]) == (ia["inserted"], ia["removed"])
+    assert ia["inserted"] == a.meta["flow"]["pours"]["feed"]["n_inserted"] > 100
+    assert ia["removed"] == a.meta["flow"]["outlets"]["discharge"] > 50
 
 
 def test_new_rows_are_the_rows_resize_appends():

@@ -194,6 +194,12 @@ def test_wet_contacts_under_mpi_match_the_single_process_run(wet):
     assert len(cols_s["time"]) == len(cols_p["time"]) == 3
     for k in NOW + tuple(c for c in cols_s if c.startswith("wall_film[")):
         assert _rel(cols_s[k], cols_p[k]) < 1e-9 or not np.any(cols_s[k]), k
+    # the CT_NOW tallies, a pair across the cut once (they counted it on both ranks: 367
+    # against 356): measured the engaged pairs equal, their force sums 1.4e-9 apart
+    assert np.array_equal(cols_s["wet_engaged_pp"], cols_p["wet_engaged_pp"])
+    assert cols_s["wet_engaged_pp"][-1] > 100
+    for k in ("wet_fn_sum_pp", "wet_ft_sum_pp"):
+        assert _rel(cols_s[k], cols_p[k]) < 1e-6, (k, cols_s[k], cols_p[k])
     for k in PAIRS:
         assert _rel(cols_s[k][:2], cols_p[k][:2]) < 1e-9, k
         assert _rel(cols_s[k], cols_p[k]) < 0.02, k
@@ -202,6 +208,7 @@ def test_wet_contacts_under_mpi_match_the_single_process_run(wet):
     assert sum(r["cut_bridges_formed"] for r in info["per_rank"]) > 5
     assert sum(r["cut_slots_retallied"] for r in info["per_rank"]) > 0
     assert sum(r["migrated"] for r in info["per_rank"]) > 0 and info["removed"] > 0
+    assert info["removed"] == cs.meta["flow"]["outlets"]["drain"] and info["inserted"] == 0
 
 
 def _state_cells(wet: Path) -> np.ndarray:
@@ -263,6 +270,9 @@ def test_wet_decomposed_run_resumes_bit_identically(wet):
     assert np.count_nonzero(a.arrays["nl_hist"][:, -7]) > 20  # bridge states carried
     assert a.meta["flow"] == b.meta["flow"]
     assert (wet / "par" / "stats.csv").read_text() == (wet / "resumed" / "stats.csv").read_text()
+    # parallel.json: the run's removed total, not the resumed process's share
+    ia, ib = (json.loads((wet / d / "parallel.json").read_text()) for d in ("par", "resumed"))
+    assert ib["removed"] == ia["removed"] == a.meta["flow"]["outlets"]["drain"] > 0
     la, lb = _series(wet / "par", "ledger_liquid"), _series(wet / "resumed", "ledger_liquid")
     for k in la:
         assert np.array_equal(la[k], lb[k]), k

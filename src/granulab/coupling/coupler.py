@@ -41,7 +41,8 @@ class CouplingSettings:
     """drag: closure name (coupling/drag); void_fraction: 'centre' | 'divided' |
     'smoothed'; substeps: most DEM steps per gas step; eps_min: lower clip of eps_g;
     pressure_force: apply -V_p grad p; mean_diameter: <d> [m] for lb_polydisperse
-    (None: number mean of the particles at the start)."""
+    (None: number mean of the particles at the first gas step that has particles: the
+    start, or the first one after a pour into an empty apparatus)."""
 
     drag: str = "gidaspow"
     void_fraction: str = "divided"
@@ -49,6 +50,25 @@ class CouplingSettings:
     eps_min: float = 0.3
     pressure_force: bool = True
     mean_diameter: float | None = None
+
+
+def number_mean_diameter(xp, radius, exact: bool = False) -> float | None:
+    """<d> = 2 sum(r_i) / N [m], the number mean of the radii ``radius`` (N,) [m] (an
+    ``xp`` array; a host one with ``exact``), None for N = 0.
+
+    exact=False: the pairwise mean of the array module (the <d> taken at the start, as
+    granulab always took it: the runs that start with particles unchanged to the bit);
+    exact=True: 2 (r_min + fsum(r_i - r_min) / N), which does not depend on the order of
+    the particles (the same on one process and on any number of ranks, whatever their
+    rows) and is exactly 2 r for equal radii (the <d> taken later, after a pour)."""
+    n = int(radius.shape[0])
+    if not n:
+        return None
+    if not exact:
+        return float(2.0 * xp.mean(radius))
+    r = np.asarray(radius, dtype=np.float64)
+    r0 = float(r.min())
+    return 2.0 * (r0 + math.fsum(r - r0) / n)
 
 
 class CFDDEMCoupler:
@@ -79,15 +99,33 @@ class CFDDEMCoupler:
         self.next_gas_step = 0
         self.last_substeps = 0
         self.gas_steps = 0
+        #: <d> [m] of the drag closures: configured, else taken once (None until then)
         self.d_mean = settings.mean_diameter
+        #: (exact: bool) -> the particles' number-mean diameter [m], None without
+        #: particles (:func:`number_mean_diameter`): of the state; under MPI a collective
+        #: over the ranks' owned particles (the same value on every rank)
+        self.mean_diameter_now = self._state_mean_diameter
         self._cell_fields = None  # (gas step, cell velocity, cell pressure gradient)
         dem.coupled = 1
 
-    def _ensure_mean_diameter(self) -> None:
-        """<d> for lb_polydisperse: the configured value, else the particles' number mean."""
+    def _state_mean_diameter(self, exact: bool) -> float | None:
+        st = self.state
+        if exact:
+            return number_mean_diameter(np, self.be.to_host(st.radius), exact=True)
+        return number_mean_diameter(self.be.xp, st.radius)
+
+    def _ensure_mean_diameter(self, at_start: bool = False) -> None:
+        """<d> for lb_polydisperse: the configured value, else the particles' number mean
+        at the start, or, when the run starts empty, at the first gas step that has
+        particles (a pour: the order-free mean, :func:`number_mean_diameter`), kept from
+        then on (and in the checkpoint).  Collective under MPI until it is taken (every
+        rank calls it at the same steps)."""
         if self.d_mean is None:
-            st = self.state
-            self.d_mean = float(2.0 * self.be.xp.mean(st.radius)) if st.n else 1.0
+            d = self.mean_diameter_now(not at_start)
+            if d is not None:
+                self.d_mean = float(d)
+                log.info("coupling: <d> = %r m, the number-mean particle diameter at step %d "
+                         "(coupling.mean_diameter not set)", self.d_mean, int(self.state.step_count))
 
     # ------------------------------------------------------------------ pieces
     def _gas_fraction(self):
@@ -121,7 +159,8 @@ class CFDDEMCoupler:
         self._u_cell = u
         gas_to_particle_body(self.be, st.n, cell=self.vf.cell, weight=self.vf.weight,
             eps_cell=xp.ascontiguousarray(eps), u_cell=u, gradp_cell=gp, v=st.v, radius=st.radius,
-            drag_id=self.drag_id, rho_g=self.rho_g, mu_g=self.mu_g, d_mean=float(self.d_mean),
+            drag_id=self.drag_id, rho_g=self.rho_g, mu_g=self.mu_g,
+            d_mean=float(self.d_mean) if self.d_mean is not None else 0.0,  # None: no particles yet
             pressure_force=int(self.settings.pressure_force), update_beta=int(update_beta),
             beta_p=st.drag_beta, u_gas=st.u_gas, f_ext=st.f_ext, eps_p=st.eps_p)
 
@@ -152,7 +191,7 @@ class CFDDEMCoupler:
     def start(self) -> None:
         """Initial gas fraction (no time derivative) and gas forces on the particles."""
         st = self.state
-        self._ensure_mean_diameter()
+        self._ensure_mean_diameter(at_start=True)
         self.vf.update(st.x, st.radius)
         self.gas.initialize_gas_fraction(self._gas_fraction().reshape(self.gas.grid.shape))
         self._interpolate(update_beta=True)
@@ -187,6 +226,7 @@ class CFDDEMCoupler:
         """Host ((3,), (3,)): drag on the particles and momentum source on the gas [N]
         for the current state and cell velocities (equal and opposite to round-off)."""
         st, xp = self.state, self.be.xp
+        self._ensure_mean_diameter()
         self.vf.update(st.x, st.radius)
         self._interpolate(update_beta=True)
         beta_c, s_c = self._cell_exchange()
@@ -217,7 +257,8 @@ class CFDDEMCoupler:
                 st.eps_p[...] = self.be.xp.asarray(old)
         self.next_gas_step = int(meta["next_gas_step"])
         self.gas_steps = int(meta["gas_steps"])
-        self.d_mean = float(meta["d_mean"])
+        d = meta.get("d_mean")
+        self.d_mean = None if d is None else float(d)  # None: not taken yet (no particles)
         self.last_substeps = int(meta["last_substeps"])
         self._cell_fields = None
         # the void-fraction pieces follow from the restored positions

@@ -56,7 +56,8 @@ WALL_SLOTS = 3
 # from COLL_V_MIN; below it -> first bin, above the last edge -> last bin)
 # the last three: the particle's owned pair contacts at the latest force evaluation:
 # number, sum of |F_n| [N], sum of |F_t| [N] (overwritten every step; a pair counts once;
-# F_n the net normal force, cohesion included; non-touching cohesive pairs not counted)
+# F_n the net normal force, cohesion included; non-touching cohesive pairs not counted;
+# under MPI a pair across a cut counts on the rank owning its lower id only)
 CT_COUNT, CT_SPEED, CT_HIST = 0, 1, 2
 COLL_BINS, COLL_BINS_PER_DECADE, COLL_V_MIN = 12, 3, 1e-3  # 1 mm/s .. 10 m/s
 CT_NOW = CT_HIST + COLL_BINS
@@ -96,7 +97,7 @@ def dem_force_body(i, x, v, w, radius, mass, inertia, mat, force, torque, f_ext,
                    wall_type, wall_params, wall_kin, wall_mat, hist_w, slot_wall, wall_tally,
                    tri, tri_wall, m_lo, m_inv_cell, m_dims, m_cell_start, m_tri_index,
                    slot_tri, hist_m, wall_near, reach, liquid, wet, wetfrac, wall_film, cell_area,
-                   cell_grid, time):
+                   cell_grid, time, pid, n_counted):
     """Pass 1: owned pairs, walls, meshes, gravity and external forces on particle i.
 
     Shapes: x, v, w, force, torque, f_ext (N, 3) or (0, 3) (no external force); radius, mass, inertia (N,); mat (N,)
@@ -117,7 +118,12 @@ def dem_force_body(i, x, v, w, radius, mass, inertia, mat, force, torque, f_ext,
     wetfrac (N,) wetted surface fraction [-] for the wet restitution of pairs that use it
     ((0,): none); wall film cells (liquid bridges only, read only here,
     :mod:`.wall_film`): wall_film (K,) [kg], cell_area (K,) [m^2], cell_grid (n_w,
-    CG_WIDTH), time [s] (the angle of rotating walls' cells).
+    CG_WIDTH), time [s] (the angle of rotating walls' cells); pid (N,) int64 particle
+    ids and n_counted: the rows below it are this process's own particles (all N on one
+    process, the owned rows under MPI), a pair with a partner j >= n_counted (a ghost: the
+    pair is evaluated on its other rank too) counts in the CT_NOW tallies only when
+    pid[i] < pid[j] (the rank owning the lower id counts it, as it carries the pair's
+    history, :mod:`granulab.parallel.domain`).
     """
     normal_id = models[M_NORMAL]
     tang_id = models[M_TANGENTIAL]
@@ -197,7 +203,8 @@ def dem_force_body(i, x, v, w, radius, mass, inertia, mat, force, torque, f_ext,
             if lb:  # the bridge's forces: normal along n, tangential at the contact point
                 fa = -fbn
                 b_st = hist[k, n_spring + LB_STATE]
-                if b_st == LB_NEW or b_st == LB_ACTIVE:  # a bridge-only contact (001 table 6)
+                if (b_st == LB_NEW or b_st == LB_ACTIVE) and (j < n_counted or pid[i] < pid[j]):
+                    # a bridge-only contact (001 table 6)
                     pp_n += 1.0
                     pp_fn += abs(fbn)
                     pp_ft += math.sqrt(fbx * fbx + fby * fby + fbz * fbz)
@@ -274,9 +281,10 @@ def dem_force_body(i, x, v, w, radius, mass, inertia, mat, force, torque, f_ext,
             hist[k, 5] = r2
         fx, fy, fz, tx, ty, tz = add_contact(fx, fy, fz, tx, ty, tz, Fn, nx, ny, nz,
                                              ftx, fty, ftz, mrx, mry, mrz, ri)
-        pp_n += 1.0
-        pp_fn += abs(Fn)
-        pp_ft += ft
+        if j < n_counted or pid[i] < pid[j]:  # a pair across a cut: on the lower id's rank
+            pp_n += 1.0
+            pp_fn += abs(Fn)
+            pp_ft += ft
         # the partner's share: force -F, torque of -F_t at its contact point +R_j n, -M_r
         qx, qy, qz = cross(rj * nx, rj * ny, rj * nz, -ftx, -fty, -ftz)
         share[k, 0] = -(Fn * nx + ftx)

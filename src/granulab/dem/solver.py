@@ -215,12 +215,13 @@ class DEMSolver:
             m_cell_start=self.m_cell_start, m_tri_index=self.m_tri_index, slot_tri=state.slot_tri,
             hist_m=state.hist_m, wall_near=state.wall_near, reach=self.reach, liquid=liquid,
             wet=wet, wetfrac=wetfrac, wall_film=self.wall_film, cell_area=self.cell_area,
-            cell_grid=self.cell_grid, time=float(state.time if time is None else time))
+            cell_grid=self.cell_grid, time=float(state.time if time is None else time),
+            pid=state.pid, n_counted=self.own_rows(state))
         dem_gather_body(self.be, state.n, x=state.x, v=state.v, w=state.w, radius=state.radius,
             force=state.force, torque=state.torque, nbr_start=nl.start, in_start=nl.in_start,
             in_k=nl.in_k, touch=nl.touch, share=nl.share, coll=state.coll)
         if self.wet and state.n:
-            wall_cell_exchange_body(self.be, 1, n=self.film_rows(state), wall_film=self.wall_film,
+            wall_cell_exchange_body(self.be, 1, n=self.own_rows(state), wall_film=self.wall_film,
                 req=self._cell_req, wet=state.wet_tally, hist_w=state.hist_w,
                 hist_m=state.hist_m, c=nl.lb_col)
         if self.wet:
@@ -229,10 +230,12 @@ class DEMSolver:
                 in_start=nl.in_start, in_k=nl.in_k, hist=nl.hist, hist_w=state.hist_w,
                 hist_m=state.hist_m, c=nl.lb_col)
 
-    def film_rows(self, state: ParticleState) -> int:
-        """The particles 0 .. n-1 whose wall bridges the cell pass books on the wall film
-        cells: all of them (the decomposition layer, :mod:`granulab.parallel`: its owned
-        rows; a ghost's wall bridges are booked by its owner)."""
+    def own_rows(self, state: ParticleState) -> int:
+        """The particles 0 .. n-1 that are this process's own: all of them (the
+        decomposition layer, :mod:`granulab.parallel`: its owned rows, the ghosts after
+        them).  The cell pass books their wall bridges on the wall film cells (a ghost's
+        are booked by its owner), and a pair with a partner beyond them counts in the
+        CT_NOW contact tallies on one side only (:func:`.forces.dem_force_body`)."""
         return state.n
 
     def needs_rebuild(self, state: ParticleState) -> bool:

@@ -38,6 +38,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..coupling.coupler import number_mean_diameter
 from ..dem.contact.liquid_bridge import LB_MA, LB_MB
 from ..dem.solver import DEMSolver
 from ..dem.state import ParticleState
@@ -172,7 +173,9 @@ class DecomposedDEMSolver(DEMSolver):
         #: the particles' masses change during the run (the thermal subsystem's layering
         #: growth): the check compares them with the migrated rows, not the start
         self.mass_changes = False
-        #: particles poured in and removed by outlets (:meth:`rebuild_neighbors` ``edit``)
+        #: particles poured in and removed by outlets (:meth:`rebuild_neighbors` ``edit``),
+        #: over all ranks, since this process started (the run's totals, restored on a
+        #: resume: :meth:`.flow.FlowRanks.totals`)
         self.inserted = 0
         self.removed = 0
         #: the liquid bridge block's first history column (-1: none; set by :meth:`localize`)
@@ -275,10 +278,25 @@ class DecomposedDEMSolver(DEMSolver):
         if wet is not None:
             wet.after_forces(state, pre)
 
-    def film_rows(self, state: ParticleState) -> int:
-        """The owned rows move liquid to and from the wall film cells; a ghost's wall
-        bridges are its owner's (:mod:`.wet`)."""
+    def own_rows(self, state: ParticleState) -> int:
+        """The owned rows: they move liquid to and from the wall film cells (a ghost's wall
+        bridges are its owner's, :mod:`.wet`), and a pair with a ghost counts in the
+        CT_NOW contact tallies only where the owned particle has the lower id (the rule
+        of :func:`pair_records`: each pair once over the ranks)."""
         return min(self.n_own, state.n)
+
+    def mean_diameter(self, state: ParticleState, exact: bool) -> float | None:
+        """Collective: the number-mean diameter [m] of every rank's owned particles
+        (:func:`~granulab.coupling.coupler.number_mean_diameter`), None when no rank owns
+        one; the same value on every rank: of the radii allgathered and sorted by id, so
+        the one-process value of the particles in id order (the rows at the start; the
+        ``exact`` mean does not depend on the order).  Where the coupling takes its <d>
+        (:meth:`~granulab.coupling.coupler.CFDDEMCoupler._ensure_mean_diameter`)."""
+        be, k = self.be, min(self.n_own, state.n)
+        parts = self.comm.allgather((be.to_host(state.pid)[:k], be.to_host(state.radius)[:k]))
+        pid = np.concatenate([p[0] for p in parts])
+        radius = np.concatenate([p[1] for p in parts])[np.argsort(pid, kind="stable")]
+        return number_mean_diameter(np, radius, exact)
 
     def exchange_fields(self, state: ParticleState, names) -> None:
         """Collective: the owners send the per-particle arrays ``names`` (float64, any

@@ -56,6 +56,14 @@ class FlowRanks:
         self.release = release
         subsystem.after_dem_step = self.after_dem_step
 
+    def totals(self) -> tuple[int, int]:
+        """(inserted, removed): the particles poured and removed since the start of the
+        run, over all ranks: the pours' and outlets' counters, booked alike on every rank
+        from the allgathered rows and restored from a checkpoint (one-process or not),
+        so a resumed run reports the run's totals (``parallel.json``)."""
+        return (sum(int(ins.n_inserted) for _, ins, _, _ in self.flow.pours),
+                sum(int(o.n_removed) for _, o, _ in self.flow.outlets))
+
     def after_dem_step(self, step: int, time: float) -> None:
         """Collective (every rank at the same steps): the outlets, then the pours due at
         ``step`` (module docstring), as :meth:`ParticleFlow.apply` does on one process."""

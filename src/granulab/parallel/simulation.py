@@ -89,8 +89,6 @@ class ParallelSimulation(Simulation):
         solver.coupled = self.dem.solver.coupled
         wet = self.subsystem("wet")
         self._wet = WetRanks(wet, comm, solver, self.dem.solver) if wet is not None else None
-        if self.coupler is not None:
-            self.coupler._ensure_mean_diameter()  # <d> of all particles, not of one slab
         self.local = solver.localize(self.mirror)
         self.dem.solver = self.solver = solver
         self.dem.state = self.local
@@ -98,6 +96,7 @@ class ParallelSimulation(Simulation):
         if self.coupler is not None:
             c = self.coupler
             c.dem, c.state = solver, self.local
+            c.mean_diameter_now = lambda exact: solver.mean_diameter(self.local, exact)  # all ranks
             c.vf = OwnedVoidFraction(c.vf, comm, lambda: solver.n_own)
         self._spray = (SprayRanks(spray, comm, self.backend, self.local, lambda: solver.n_own)
                        if spray is not None else None)
@@ -290,13 +289,14 @@ class ParallelSimulation(Simulation):
         if self._wet is not None and self._wet.bridges:
             mine.update(self._wet.info())
         ranks = self.comm.gather(mine, root=0)
+        inserted, removed = self._flow.totals() if self._flow is not None else (0, 0)
         if ranks is None:
             return None
         return {"ranks": self.comm.Get_size(), "axis": "xyz"[s.axis],
                 "cuts": [float(c) for c in cuts[1:-1]] if cuts is not None else [],
                 "ghost_cutoff": s.cutoff, "rebalance_threshold": s.rebalance,
                 "rebalances": s.rebalances, "rebuilds": self.local.contacts.rebuilds,
-                "inserted": s.inserted, "removed": s.removed,
+                "inserted": inserted, "removed": removed,
                 "gas": "replicated" if self.coupler is not None else "none",
                 "per_rank": ranks}
 

@@ -21,7 +21,7 @@ decision flipped by that ulp is detected below and stops the run.)  Per force pa
   slot (m_b): both copies of the bridge then hold the same two shares.  The sets of
   bridges formed across the cut must agree on both sides (else an AssertionError);
 * the wall film cells ``wall_film (K,)`` are one array on every rank: the cell pass books
-  only the owned rows' wall bridges (:meth:`~.domain.DecomposedDEMSolver.film_rows`),
+  only the owned rows' wall bridges (:meth:`~.domain.DecomposedDEMSolver.own_rows`),
   and the changed cells are allgathered: a cell one rank changed takes that rank's value,
   a cell several changed takes the sum of their changes in rank order, so every rank
   holds the same cells, bit for bit;
