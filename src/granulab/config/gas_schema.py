@@ -56,7 +56,9 @@ class CouplingSection(Strict):
                                                    "particles [-]")
     mean_diameter: float | None = Field(None, gt=0.0,
                                         description="<d> for lb_polydisperse [m]; default: the "
-                                                    "number mean of the particles")
+                                                    "number mean of the particles at the start, or "
+                                                    "at the first gas step with particles when the "
+                                                    "case starts empty (a pour)")
 
 
 # --------------------------------------------------------------------------- numerics
