@@ -64,14 +64,18 @@ def main() -> None:
     ap.add_argument("--times", nargs="*", type=float, default=[0.2, 0.4, 0.6, 0.8, 1.0])
     ap.add_argument("--time-scheme", default=None, help="run with this gas numerics.time_scheme "
                     "(e.g. semi_implicit) instead of the case's")
+    ap.add_argument("--pressure-tolerance", type=float, default=None,
+                    help="run with this gas numerics.pressure_tolerance instead of the case's (1e-8)")
     a = ap.parse_args()
+    numerics = {k: v for k, v in (("time_scheme", a.time_scheme),
+                                  ("pressure_tolerance", a.pressure_tolerance)) if v is not None}
     if a.results:
         out = Path(a.results)
     else:
-        out = Path("results/validation-bubbling" + (f"-{a.time_scheme}" if a.time_scheme else ""))
+        out = Path("results/validation-bubbling" + "".join(f"-{v}" for v in numerics.values()))
         case = Path(__file__).resolve().parents[1] / "cases" / "fluidisation" / "bubbling_pseudo2d.toml"
-        if a.time_scheme:
-            case = case_with_numerics(case, out, time_scheme=a.time_scheme)
+        if numerics:
+            case = case_with_numerics(case, out, **numerics)
         subprocess.run(["granulab", "run", str(case), "--out", str(out), "--overwrite"], check=True)
     case = load_case(out / "case.toml")
     lo, hi = np.array(case.domain.lo), np.array(case.domain.hi)

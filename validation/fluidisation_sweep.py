@@ -11,12 +11,13 @@ area, and Wen & Yu (1966) U_mf for the particles (coupling/drag/fluidization.py)
 
     python validation/fluidisation_sweep.py [RESULTS_DIR]      # prints one JSON line
     python validation/fluidisation_sweep.py --time-scheme semi_implicit
+    python validation/fluidisation_sweep.py --pressure-tolerance 1e-6
 """
 from __future__ import annotations
 
+import argparse
 import json
 import subprocess
-import sys
 from pathlib import Path
 
 from case_variant import case_with_numerics
@@ -24,17 +25,22 @@ from granulab.analysis.fluidisation import analyse_umf_sweep
 
 
 def main() -> None:
-    args = sys.argv[1:]
-    scheme = None
-    if args[:1] == ["--time-scheme"] and len(args) >= 2:
-        scheme, args = args[1], args[2:]
-    if args:
-        out = Path(args[0])
+    ap = argparse.ArgumentParser()
+    ap.add_argument("results", nargs="?", help="an existing results directory to analyse (no run)")
+    ap.add_argument("--time-scheme", default=None, help="run with this gas numerics.time_scheme "
+                    "(e.g. semi_implicit) instead of the case's")
+    ap.add_argument("--pressure-tolerance", type=float, default=None,
+                    help="run with this gas numerics.pressure_tolerance instead of the case's (1e-8)")
+    a = ap.parse_args()
+    numerics = {k: v for k, v in (("time_scheme", a.time_scheme),
+                                  ("pressure_tolerance", a.pressure_tolerance)) if v is not None}
+    if a.results:
+        out = Path(a.results)
     else:
-        out = Path("results/validation-umf_sweep" + (f"-{scheme}" if scheme else ""))
+        out = Path("results/validation-umf_sweep" + "".join(f"-{v}" for v in numerics.values()))
         case = Path(__file__).resolve().parents[1] / "cases" / "fluidisation" / "umf_sweep.toml"
-        if scheme:
-            case = case_with_numerics(case, out, time_scheme=scheme)
+        if numerics:
+            case = case_with_numerics(case, out, **numerics)
         subprocess.run(["granulab", "run", str(case), "--out", str(out), "--overwrite"], check=True)
     print(json.dumps(analyse_umf_sweep(out, support_walls=("column[4]",))))
 
