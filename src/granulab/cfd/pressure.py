@@ -61,11 +61,12 @@ class PressureSettings:
     # borner_top_spray run 5.9 / 7.0 / 8.0 / 9.0 / 10.1 MG-PCG iterations at 1e-6 ... 1e-10,
     # continuity error per step 3.7e-8 / 1.9e-9 / 2.4e-10 / 3.1e-11 / 2.1e-12 of the flux
     # scale; the dense fixed beds of tests/test_bed_ends.py read the same drop to 1e-9
-    # relative from 1e-5 to 1e-10, and the terminal-velocity and Ergun tests of
-    # tests/test_coupling.py pass at 1e-5 and 1e-6.  The case default stays 1e-8
-    # (config/gas_schema.py; 1e-9 here for direct use) until the transient validations
-    # (U_mf sweep, bubbling bed) have been rerun at 1e-6, which would save 2 of 8
-    # iterations.  A warm start from the previous increment does not help: φ_{n-1} leaves a
+    # relative from 1e-5 to 1e-10, the terminal-velocity and Ergun tests of
+    # tests/test_coupling.py pass at 1e-5 and 1e-6, and the transient validations (U_mf
+    # sweep, bubbling bed; validation/README.md) at 1e-6 are within their tolerances and
+    # as far from the 1e-8 runs as those are from each other's time schemes.  So the case
+    # default is 1e-6 (config/gas_schema.py, since session 12; it was 1e-8); 1e-9 here for
+    # direct use.  A warm start from the previous increment does not help: φ_{n-1} leaves a
     # residual 1.8 ||b|| (median), worse than zero.
     tolerance: float = 1e-9
     max_iterations: int = 300

@@ -89,7 +89,7 @@ class GasNumerics(Strict):
     cfl_abort: float = Field(2.0, gt=0.0, le=100.0, description="a gas step above this Courant "
                                                                  "number aborts the run (exit 3) [-]")
     dt_max: float = Field(1e-2, gt=0.0, le=1e3, description="upper bound of the gas time step [s]")
-    pressure_tolerance: float = Field(1e-8, ge=1e-14, le=1e-2,
+    pressure_tolerance: float = Field(1e-6, ge=1e-14, le=1e-2,
                                       description="relative residual of the pressure solve [-]")
     pressure_max_iterations: int = Field(300, ge=1, le=10_000,
                                          description="CG iterations of the pressure solve [-]")
