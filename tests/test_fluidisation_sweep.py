@@ -12,7 +12,9 @@ every CI run.  Measured 2026-12-17 (main e0fa0f9), short schedule vs the full on
 step means 14.87, 33.18, 54.57, 78.59 Pa vs 15.1, 33.4, 54.8, 78.8 Pa (the gas settles
 in a fixed bed within a few ms: the shorter steps change them by < 1.5 %); plateau
 -3.6 % vs -3.9 %; balance (gas + plate against the weight) +1.4 % vs +0.5 / -1.5 %;
-U_mf 0.550 vs 0.548 m/s (+2.6 % vs +2.2 % from Wen-Yu).
+U_mf 0.550 vs 0.548 m/s (+2.6 % vs +2.2 % from Wen-Yu).  With the pressure tolerance at
+1e-6 (the case default since session 12; the numbers above are 1e-8's): step means 14.82,
+33.12, 54.31, 78.39 Pa, plateau -3.7 %, balance +1.2 %, U_mf 0.551 m/s (+2.7 %).
 Tolerances: those of issue 4 (the balance 3 %, the plateau 5 % since the bed-end fix,
 see the test).  Why they hold with margin: the hold is averaged from 0.1 s after its
 start over 30 samples (the bubbles' pressure fluctuations, +-5 % per sample, average to
