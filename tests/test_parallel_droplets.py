@@ -65,16 +65,13 @@ release_radius = 5e-4
 END = "0.00375"
 
 
-def droplet_case(d: Path, wet: bool = False) -> Path:
+def droplet_case(d: Path) -> Path:
     """The bubbling bed (714 beads, jet + background air) with the droplet spray, the
-    open-topped column and the cut along x (``wet``: and wet restitution, a wet contact)."""
+    open-topped column and the cut along x (droplets with wet contacts:
+    tests/test_parallel_wet.py)."""
     case = _write_case(d)
     text = case.read_text().replace(WALLS_BOX, WALLS_OPEN).replace('axis = "z"', 'axis = "x"')
     assert WALLS_OPEN in text and 'axis = "x"' in text
-    if wet:
-        text = text.replace("friction = 0.1\n", "friction = 0.1\nstiffness = 100.0\n")
-        text = text.replace("friction = 0.1\n", "friction = 0.1\nrestitution_wet = 0.5\n", 1)
-        text += '\n[dem]\nnormal = "linear"\n'
     case.write_text(text + SPRAY)
     return case
 

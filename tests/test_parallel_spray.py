@@ -133,21 +133,3 @@ def test_sprayed_decomposed_run_resumes_bit_identically(sprayed, tmp_path):
     pa, pb = _passes(sprayed / "zone" / "par"), _passes(d)
     assert pa["pid"].tolist() == pb["pid"].tolist()
     assert np.array_equal(pa["t_out"], pb["t_out"])
-
-
-def test_droplets_with_wet_contacts_are_refused_under_mpi_by_name(tmp_path):
-    """The droplet spray runs under MPI (tests/test_parallel_droplets.py), but not together
-    with wet contacts (the droplets that reach a wall would wet its film cells, which the
-    ranks do not share): a CaseError naming the file, the key spray.model and what is
-    allowed (exit code 2 from the CLI), whether or not wet contacts alone are allowed."""
-    from granulab.errors import CaseError
-    from granulab.parallel.simulation import ParallelSimulation
-    from test_parallel import SelfComm
-    from test_parallel_droplets import droplet_case
-
-    case = droplet_case(tmp_path, wet=True)
-    with pytest.raises(CaseError, match=r"case\.toml: \[spray\.model\] .*\"droplets\" together "
-                                        r"with wet contacts .*not supported under MPI.*allowed "
-                                        r"under mpirun: the droplets without wet contacts"):
-        ParallelSimulation(case, out_dir=tmp_path / "out", comm=SelfComm())
-    assert not (tmp_path / "out").exists()

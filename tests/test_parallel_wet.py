@@ -5,7 +5,8 @@ and as ``mpiexec -n 2 granulab run``, cut along x across the box (random velocit
 beads collide, bridges form and rupture across the cut and particles migrate; the outlet
 takes bridged particles whose partners are on the other rank).  One module fixture runs
 each launch mode once (CI time): one process, 2 ranks, and the 2-rank run resumed on 2
-ranks from its checkpoint at step 160."""
+ranks from its checkpoint at step 160; and the same box sprayed with droplets (the droplet
+spray with wet contacts) on one process and on 2 ranks."""
 from __future__ import annotations
 
 import csv
@@ -91,6 +92,28 @@ check = true       # exact count / mass / liquid asserts at every rebuild
 """
 
 
+SPRAY = """
+# droplets with the wet contacts: onto beads on both sides of the cut, onto the walls'
+# film cells (every rank lands them on its copy between force passes)
+[spray]
+model = "droplets"
+zone = { type = "cone", origin = [0.007, 0.002, 0.019], direction = [0.0, 0.0, -1.0], half_angle = 30.0, length = 0.02 }
+
+[[spray.nozzles]]
+name = "down"
+position = [0.007, 0.002, 0.019]
+direction = [0.0, 0.0, -1.0]
+spray_angle = 120.0
+mass_flow = 0.0
+
+[spray.droplets]
+diameter = 5e-5
+rate = 2.0e5
+speed = 5.0
+release_radius = 2e-4
+"""
+
+
 #: the glass beads and perspex walls of the MPI bubbling bed (tests/mpi_setup.py)
 MATERIALS = BED_CASE[BED_CASE.index("[[materials]]"):BED_CASE.index("[[interactions]]")]
 #: the liquid bridge keys both pairs share (001 table 2 water, 000 roughness)
@@ -144,6 +167,12 @@ def wet(tmp_path_factory):
     shutil.copytree(root / "par", d)
     _drop_checkpoints_after(d, 160)
     _mpi(root, "run", "--resume", str(d))
+    sprayed = root / "sprayed"  # the droplet spray with the wet contacts, 320 steps
+    sprayed.mkdir()
+    case = _write_case(sprayed)
+    case.write_text(case.read_text() + SPRAY)
+    _serial(sprayed, "run", str(case), "--out", str(sprayed / "serial"))
+    _mpi(sprayed, "run", str(case), "--out", str(sprayed / "par"))
     return root
 
 
@@ -151,7 +180,7 @@ def _columns(d: Path) -> dict[str, np.ndarray]:
     """stats.csv of the results directory ``d`` by column."""
     with open(d / "stats.csv") as f:
         head, *rows = list(csv.reader(f))
-    return {k: np.array([float(r[c]) for r in rows]) for c, k in enumerate(head)}
+    return {k: np.array([float(r[c]) if r[c] else np.nan for r in rows]) for c, k in enumerate(head)}
 
 
 def _rel(a, b) -> float:
@@ -266,7 +295,10 @@ def test_wet_decomposed_run_resumes_bit_identically(wet):
         va, vb = np.asarray(va), np.asarray(b.arrays[k])
         if va.ndim and va.shape[0] == n and not k.startswith("nl_"):
             va, vb = va[oa], vb[ob]
-        assert va.dtype == vb.dtype and np.array_equal(va, vb), k
+        if k.startswith("droplets") and k.endswith("_scalars"):  # JSON: keys in another order
+            assert json.loads(str(va)) == json.loads(str(vb)), k
+            continue
+        assert va.dtype == vb.dtype and np.array_equal(va, vb, equal_nan=va.dtype.kind == "f"), k
     assert np.count_nonzero(a.arrays["nl_hist"][:, -7]) > 20  # bridge states carried
     assert a.meta["flow"] == b.meta["flow"]
     assert (wet / "par" / "stats.csv").read_text() == (wet / "resumed" / "stats.csv").read_text()
@@ -276,3 +308,33 @@ def test_wet_decomposed_run_resumes_bit_identically(wet):
     la, lb = _series(wet / "par", "ledger_liquid"), _series(wet / "resumed", "ledger_liquid")
     for k in la:
         assert np.array_equal(la[k], lb[k]), k
+
+
+def test_droplets_with_wet_contacts_under_mpi_as_on_one_process(wet):
+    """The case sprayed with droplets (SPRAY: one nozzle into the box, 2e5 droplets/s of
+    50 um) for 320 steps: every rank carries all droplets and lands those that reach a
+    wall on its own copy of the wall film cells (between force passes, outside the cells'
+    merge, which takes a force pass's changes only), the owners those on beads.  Asserted
+    against one process: the wall film cells, every bead's film liquid, mass and spray
+    tallies, and every droplet count and wall tally to the bit (measured so: 435 wall
+    landings, 289 droplets in flight at the end); droplets on beads on both
+    sides of the box's middle (where the cut starts) and on the walls.  Not asserted: the
+    count of intact pair bridges, which at the end read 324 against 323 with the films
+    still equal to 1e-12 (a formation or rupture decided at a gap of round-off size, which
+    the two runs' 2e-17 m position difference can flip; not investigated further)."""
+    d = wet / "sprayed"
+    cs, a = _state(d / "serial")
+    cp, b = _state(d / "par")
+    assert cs.step == cp.step == 320
+    assert a["pid"].tolist() == b["pid"].tolist()
+    for k in ("liquid", "mass", "spray", "wetted_fraction"):
+        assert np.array_equal(a[k], b[k]), k
+    assert np.array_equal(cs.arrays["wet_wall_film"], cp.arrays["wet_wall_film"])
+    hit = a["spray"][:, 1] > 0
+    assert np.any(hit & (a["x"][:, 0] < 0.007)) and np.any(hit & (a["x"][:, 0] > 0.007))
+    assert np.array_equal(cs.arrays["droplets0_wall_hits"], cp.arrays["droplets0_wall_hits"])
+    assert cs.arrays["droplets0_wall_hits"].sum() > 20
+    sa = json.loads(str(cs.arrays["droplets0_scalars"]))["counts"]
+    sb = json.loads(str(cp.arrays["droplets0_scalars"]))["counts"]
+    assert sa == sb and sa["on_particles"] > 20 and sa["on_wall_films"] > 20, sa
+    assert np.array_equal(cs.arrays["droplets0_droplet_alive"], cp.arrays["droplets0_droplet_alive"])

@@ -28,8 +28,10 @@ their owners' ranks (:mod:`.flow`): the mirror then takes the gathered rows in i
 Wet contacts (liquid bridges, wall film cells, the wet restitution) run on the local
 states with the ghosts' films refreshed every step, the bridges' shares across a cut
 and the wall film cells made the same on every rank (:mod:`.wet`).
-Not supported yet under MPI (a clear error, exit code 2): the droplet spray together
-with wet contacts, a GPU backend.
+The droplet spray with wet contacts needs nothing more: every rank lands the same
+droplets on its copy of the wall film cells between force passes, and the cells' merge
+takes only the changes of a force pass (:mod:`.wet`).
+Not supported yet under MPI (a clear error from the CLI, exit code 2): a GPU backend.
 """
 from __future__ import annotations
 
@@ -40,7 +42,6 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import CaseError
 from ..io import atomic_write_text
 from ..simulation import RunSummary, Simulation
 from .decomposition import AXES
@@ -52,10 +53,6 @@ from .thermal import ThermalRanks
 from .wet import WetRanks
 
 log = logging.getLogger(__name__)
-
-
-class ParallelUnsupported(CaseError):
-    """A case feature the decomposition does not handle yet."""
 
 
 class ParallelSimulation(Simulation):
@@ -75,15 +72,6 @@ class ParallelSimulation(Simulation):
         self._stop_flag = False
         super().__init__(case, out_dir=out_dir, device=device, resume=resume)
         spray = self.subsystem("spray")
-        if spray is not None and spray.spray.droplets and self.context.get("wet") is not None:
-            raise ParallelUnsupported(
-                f"case {self.case.case.name!r}: spray.model = \"droplets\" together with wet "
-                "contacts (dem.cohesion = \"liquid_bridge\" / restitution_wet) is not supported "
-                "under MPI yet (every rank carries all droplets: one reaching a wall would be "
-                "added to the shared wall film cells once per rank); allowed under mpirun: the "
-                "droplets without wet contacts, wet contacts without the droplets; run this "
-                "case on one process", key="spray.model", file=self.case.source)
-
         par = self.case.parallel or ParallelSettings()
         self.mirror = self.state
         self._mirror_pid = self.backend.to_host(self.mirror.pid).copy()
