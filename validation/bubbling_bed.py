@@ -16,13 +16,12 @@ from __future__ import annotations
 import argparse
 import json
 import re
-import subprocess
 from pathlib import Path
 
 import numpy as np
 from scipy import ndimage
 
-from case_variant import case_with_numerics
+from case_variant import add_numerics_options, run_variant
 from granulab.config import load_case
 from granulab.io import ResultsStore
 
@@ -62,21 +61,10 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("results", nargs="?")
     ap.add_argument("--times", nargs="*", type=float, default=[0.2, 0.4, 0.6, 0.8, 1.0])
-    ap.add_argument("--time-scheme", default=None, help="run with this gas numerics.time_scheme "
-                    "(e.g. semi_implicit) instead of the case's")
-    ap.add_argument("--pressure-tolerance", type=float, default=None,
-                    help="run with this gas numerics.pressure_tolerance instead of the case's (1e-8)")
+    add_numerics_options(ap)
     a = ap.parse_args()
-    numerics = {k: v for k, v in (("time_scheme", a.time_scheme),
-                                  ("pressure_tolerance", a.pressure_tolerance)) if v is not None}
-    if a.results:
-        out = Path(a.results)
-    else:
-        out = Path("results/validation-bubbling" + "".join(f"-{v}" for v in numerics.values()))
-        case = Path(__file__).resolve().parents[1] / "cases" / "fluidisation" / "bubbling_pseudo2d.toml"
-        if numerics:
-            case = case_with_numerics(case, out, **numerics)
-        subprocess.run(["granulab", "run", str(case), "--out", str(out), "--overwrite"], check=True)
+    out = Path(a.results) if a.results else run_variant("fluidisation/bubbling_pseudo2d.toml",
+                                                        "validation-bubbling", a)
     case = load_case(out / "case.toml")
     lo, hi = np.array(case.domain.lo), np.array(case.domain.hi)
     z_edges = np.linspace(lo[2], hi[2], int(round((hi[2] - lo[2]) / BIN)) + 1)

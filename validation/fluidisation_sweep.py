@@ -17,31 +17,19 @@ from __future__ import annotations
 
 import argparse
 import json
-import subprocess
 from pathlib import Path
 
-from case_variant import case_with_numerics
+from case_variant import add_numerics_options, run_variant
 from granulab.analysis.fluidisation import analyse_umf_sweep
 
 
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("results", nargs="?", help="an existing results directory to analyse (no run)")
-    ap.add_argument("--time-scheme", default=None, help="run with this gas numerics.time_scheme "
-                    "(e.g. semi_implicit) instead of the case's")
-    ap.add_argument("--pressure-tolerance", type=float, default=None,
-                    help="run with this gas numerics.pressure_tolerance instead of the case's (1e-8)")
+    add_numerics_options(ap)
     a = ap.parse_args()
-    numerics = {k: v for k, v in (("time_scheme", a.time_scheme),
-                                  ("pressure_tolerance", a.pressure_tolerance)) if v is not None}
-    if a.results:
-        out = Path(a.results)
-    else:
-        out = Path("results/validation-umf_sweep" + "".join(f"-{v}" for v in numerics.values()))
-        case = Path(__file__).resolve().parents[1] / "cases" / "fluidisation" / "umf_sweep.toml"
-        if numerics:
-            case = case_with_numerics(case, out, **numerics)
-        subprocess.run(["granulab", "run", str(case), "--out", str(out), "--overwrite"], check=True)
+    out = Path(a.results) if a.results else run_variant("fluidisation/umf_sweep.toml",
+                                                        "validation-umf_sweep", a)
     print(json.dumps(analyse_umf_sweep(out, support_walls=("column[4]",))))
 
 
