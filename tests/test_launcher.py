@@ -135,3 +135,34 @@ def test_parallel_and_serial_wrappers_agree_and_both_are_cached():
                                     os.path.basename(mod.__file__)[:-3] + ".launch*.nbi"))
     names = {os.path.basename(p).split(".")[1].split("-")[0] for p in cached}
     assert names == {"launch", "launch_range"}, cached
+
+
+def test_granulab_threads_sets_the_default_thread_count(monkeypatch):
+    import numba
+
+    from granulab.backend.device import DeviceError, default_threads
+
+    most = int(numba.config.NUMBA_NUM_THREADS)
+    monkeypatch.delenv("GRANULAB_THREADS", raising=False)
+    assert default_threads() == most
+    monkeypatch.setenv("GRANULAB_THREADS", "1")
+    assert default_threads() == 1
+    for bad in ("0", str(most + 1), "two", "1.5"):
+        monkeypatch.setenv("GRANULAB_THREADS", bad)
+        with pytest.raises(DeviceError, match=f"GRANULAB_THREADS = '{bad}'.*1 to {most}"):
+            default_threads()
+
+
+def test_an_unusable_device_is_a_bad_input_error_and_writes_nothing(tmp_path):
+    # no GPU in CI: --device cuda must be exit 2 with the reason, no traceback, no results
+    import subprocess
+    import sys
+
+    out = tmp_path / "res"
+    p = subprocess.run([sys.executable, "-c", "from granulab.cli import main; main()", "run",
+                        "--device", "cuda", "--out", str(out)], capture_output=True, text=True)
+    if p.returncode == 0:  # pragma: no cover - a machine with a GPU
+        pytest.skip("this machine has a usable CUDA GPU")
+    assert p.returncode == 2, p.stdout + p.stderr
+    assert "no CUDA GPU" in p.stdout + p.stderr and "Traceback" not in p.stdout + p.stderr
+    assert not out.exists()

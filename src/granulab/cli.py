@@ -22,6 +22,7 @@ from .clikit import setup_logging as _setup_logging
 from .flowsheet.cli import flowsheet_command
 from .pbm.cli import pbm as pbm_command
 from .study.cli import study_command
+from .backend.device import DeviceError
 from .errors import EXIT_BAD_INPUT, EXIT_DIVERGED, EXIT_INTERRUPTED, CaseError, SimulationDiverged
 
 # rich_markup_mode=None: help texts are plain text, so units in brackets ("[s]", "[m]")
@@ -119,7 +120,7 @@ def run(case: Optional[str] = typer.Argument(None, help="case TOML file or shipp
             if target.exists() and overwrite:
                 shutil.rmtree(target)
             sim = Simulation(c, out_dir=target, device=device)
-    except CaseError as err:
+    except (CaseError, DeviceError) as err:  # DeviceError: --device cuda without a GPU
         _fail(str(err), EXIT_BAD_INPUT)
     end = until if until is not None else sim.case.run.end_time
     console.print(f"[bold]granulab[/] case [cyan]{sim.case.case.name}[/]: {sim.state.n} particles, "
@@ -447,7 +448,10 @@ def bench_dem(particles: int = typer.Option(20000, "--particles", min=10),
     """Dense settling bed (Hertz + Mindlin history + constant-torque rolling)."""
     from .bench.dem import run_dem_benchmark
 
-    res = run_dem_benchmark(particles, steps, device, threads=threads, vs_liggghts=vs_liggghts)
+    try:
+        res = run_dem_benchmark(particles, steps, device, threads=threads, vs_liggghts=vs_liggghts)
+    except DeviceError as err:
+        _fail(str(err), EXIT_BAD_INPUT)
     typer.echo(json.dumps(res))
 
 
@@ -459,7 +463,11 @@ def bench_cfd(cells: int = typer.Option(64 ** 3, "--cells", min=64, help="total 
     """Gas solver: full time steps (momentum, MG-preconditioned CG pressure, scalars)."""
     from .cfd.bench import run_cfd_benchmark
 
-    typer.echo(json.dumps(run_cfd_benchmark(cells, steps, device, threads=threads)))
+    try:
+        res = run_cfd_benchmark(cells, steps, device, threads=threads)
+    except DeviceError as err:
+        _fail(str(err), EXIT_BAD_INPUT)
+    typer.echo(json.dumps(res))
 
 
 @bench_app.command("coupled")
@@ -472,7 +480,7 @@ def bench_coupled(case: str = typer.Argument("fluidisation/bubbling_pseudo2d", h
 
     try:
         res = run_coupled_benchmark(_resolve_case(case), steps, device, threads=threads)
-    except (CaseError, ValueError) as err:
+    except (CaseError, DeviceError, ValueError) as err:
         _fail(str(err), EXIT_BAD_INPUT)
     typer.echo(json.dumps(res))
 

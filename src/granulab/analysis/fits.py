@@ -17,7 +17,6 @@ import math
 from typing import NamedTuple
 
 import numpy as np
-from scipy import optimize, stats
 
 from .validation import AnalysisInputError, as_edges, as_samples
 
@@ -124,6 +123,8 @@ def weibull_fit(samples) -> WeibullFit:
         lo, hi = hi, 4.0 * hi
         if hi > 1e6:
             raise AnalysisInputError("weibull_fit: no shape parameter below 1e6 fits the samples")
+    from scipy import optimize, stats  # lazily: scipy.stats costs ~1 s of every start
+
     b = optimize.brentq(_weibull_shape_equation, lo, hi, args=(x, log_x), xtol=1e-14, rtol=1e-13)
     a = x_max * float(np.mean(np.exp(b * log_x))) ** (1.0 / b)
     ks = stats.kstest(x, lambda t: weibull_cdf(t, a, b)).statistic
@@ -189,6 +190,8 @@ def gumbel_fit(samples, kind: str = "max") -> GumbelFit:
     if spread == 0.0:
         raise AnalysisInputError("gumbel_fit: all samples are equal; the scale is 0")
     lo, hi = 1e-6 * spread, 10.0 * spread
+    from scipy import optimize, stats
+
     beta = optimize.brentq(_gumbel_max_scale_equation, lo, hi, args=(y,), xtol=1e-15 * spread, rtol=1e-13)
     e = -y / beta
     mu_y = -beta * (math.log(float(np.mean(np.exp(e - e.max())))) + float(e.max()))

@@ -122,6 +122,27 @@ class Backend:
 _BACKENDS: dict[str, Backend] = {}
 
 
+def default_threads() -> int:
+    """The CPU backend's thread count when the caller names none: ``GRANULAB_THREADS``
+    from the environment if set (1 .. NUMBA_NUM_THREADS), else numba's
+    ``NUMBA_NUM_THREADS`` (all cores).  The test suite sets it to 1: its pytest-xdist
+    workers already take one core each."""
+    import numba
+
+    most = int(numba.config.NUMBA_NUM_THREADS)
+    raw = os.environ.get("GRANULAB_THREADS", "").strip()
+    if not raw:
+        return most
+    try:
+        n = int(raw)
+    except ValueError:
+        n = 0
+    if not 1 <= n <= most:
+        raise DeviceError(f"environment variable GRANULAB_THREADS = {raw!r}: allowed a whole "
+                          f"number from 1 to {most} (NUMBA_NUM_THREADS)")
+    return n
+
+
 def get_backend(device: str = "auto", threads: int | None = None) -> Backend:
     """Return the backend for ``device`` ('auto' | 'cpu' | 'cuda' | 'cudasim').
 
@@ -151,7 +172,7 @@ def get_backend(device: str = "auto", threads: int | None = None) -> Backend:
         import numba
 
         prefer_threading_layer(0)  # unless a caller chose for its system size already
-        n = threads or numba.config.NUMBA_NUM_THREADS
+        n = threads or default_threads()
         numba.set_num_threads(int(n))
         # the kernels' parallel wrappers loop over chunks of indices (backend.launcher,
         # GRANULAB_PRANGE_CHUNK): the threads take them one at a time.  Results are

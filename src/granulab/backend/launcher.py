@@ -505,8 +505,11 @@ class Kernel:
             else:
                 mod.launch(n, int(chunk or PRANGE_CHUNK), *args)
         else:
-            blocks = (n + _THREADS_PER_BLOCK - 1) // _THREADS_PER_BLOCK
-            mod.launch[blocks, _THREADS_PER_BLOCK](n, *args)
+            # fewer indices than a block: one block of n threads (no kernel depends on
+            # the block size; numba's CUDA simulator runs every thread as a Python
+            # thread, so the CG scalars' one-index launches no longer start 128 of them)
+            tpb = min(_THREADS_PER_BLOCK, n)
+            mod.launch[(n + tpb - 1) // tpb, tpb](n, *args)
 
 
 def _hashable(name: str, value):
