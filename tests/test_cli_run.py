@@ -238,7 +238,8 @@ def apparatus_reference(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("apparatus")
     d = tomllib.loads((CASES_DIR / "default.toml").read_text())
     d["particles"][0]["count"] = 300
-    d["run"].update(end_time=0.02, output_interval=0.0025, checkpoint_interval=0.0025)
+    # 590 steps (12 gas steps), a checkpoint every 74: interrupted after the third
+    d["run"].update(end_time=0.01, output_interval=0.00125, checkpoint_interval=0.00125)
     d["output"] = {"vtk": False, "report": False}
     case = tmp / "small.toml"
     case.write_text(dump_case(case_from_dict(d, str(case))))

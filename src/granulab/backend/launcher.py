@@ -58,6 +58,7 @@ import hashlib
 import importlib.util
 import inspect
 import os
+import py_compile
 import textwrap
 import sys
 import threading
@@ -414,6 +415,8 @@ class Kernel:
                 tmp = path.with_suffix(f".tmp{os.getpid()}")
                 tmp.write_text(src)
                 os.replace(tmp, path)
+            if sys.dont_write_bytecode:
+                _write_bytecode(path)
             spec = importlib.util.spec_from_file_location(modname, path)
             mod = importlib.util.module_from_spec(spec)
             sys.modules[modname] = mod
@@ -510,6 +513,15 @@ class Kernel:
             # thread, so the CG scalars' one-index launches no longer start 128 of them)
             tpb = min(_THREADS_PER_BLOCK, n)
             mod.launch[(n + tpb - 1) // tpb, tpb](n, *args)
+
+
+def _write_bytecode(path: Path) -> None:
+    """The generated module's bytecode next to it in the kernel cache, where Python would
+    not write it (PYTHONDONTWRITEBYTECODE): every process that loads the kernel then
+    skips compiling its source (a few ms a wrapper, ~0.3 s a run start)."""
+    pyc = importlib.util.cache_from_source(str(path))
+    if not os.path.exists(pyc) or os.path.getmtime(pyc) < os.path.getmtime(path):
+        py_compile.compile(str(path), cfile=pyc, doraise=False)
 
 
 def _hashable(name: str, value):
