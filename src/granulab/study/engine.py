@@ -147,10 +147,12 @@ def _start_client(spec: StudySpec, scheduler: str | None, workers: int | None, t
     # NUMBA_NUM_THREADS in the environment the worker processes are spawned with: set
     # later (the nanny's env=), it would come after a script's top-level imports re-run
     # in the spawned process (numba then started with its default and refuses the change)
-    env = {**dask.config.get("distributed.nanny.pre-spawn-environ", {}), "NUMBA_NUM_THREADS": str(threads)}
+    # (and GRANULAB_THREADS, the CPU backend's default: one set for the caller must not
+    # ask a worker for more threads than its NUMBA_NUM_THREADS)
+    run_env = {"NUMBA_NUM_THREADS": str(threads), "GRANULAB_THREADS": str(threads)}
+    env = {**dask.config.get("distributed.nanny.pre-spawn-environ", {}), **run_env}
     with dask.config.set({"distributed.nanny.pre-spawn-environ": env}):
-        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                               env={"NUMBA_NUM_THREADS": str(threads)},
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, env=run_env,
                                memory_limit=spec.cluster.memory_limit, dashboard_address=None,
                                scheduler_kwargs={"allowed_failures": spec.cluster.retries},
                                silence_logs=logging.ERROR)
@@ -215,7 +217,7 @@ def run_study(study: str | Path | StudySpec | dict, *, out: str | Path | None = 
     man.write()
     executed: list[str] = []
     if todo:
-        with _environment_kept("NUMBA_NUM_THREADS"):
+        with _environment_kept("NUMBA_NUM_THREADS", "GRANULAB_THREADS"):
             executed = _execute(spec, todo, out_dir, man, scheduler, workers, threads, progress, len(runs))
     # the outputs of every finished run (recomputed when the study's outputs changed)
     for r in runs:
