@@ -489,9 +489,17 @@ class PressureSolver:
         self.z.fill(0.0)
         self._vcycle(0)
 
+    def _dot(self, a, b) -> float:
+        """a·b as a Python float (:func:`dot`; parallel/pressure.py: over the ranks)."""
+        return dot(self.backend.xp, a, b)
+
+    def _dot_into(self, a, b, out, index) -> None:
+        """out[index] = a·b (:func:`dot_into`; parallel/pressure.py: over the ranks)."""
+        dot_into(self.backend.xp, a, b, out, index)
+
     def _project(self, v) -> None:
         if self.singular and self.n_active:
-            dot_into(self.backend.xp, v, self.mask, self._total, 0)
+            self._dot_into(v, self.mask, self._total, 0)
             remove_mean(self.backend, v.size, v=v, mask=self.mask, total=self._total,
                         n_active=self.n_active)
 
@@ -511,7 +519,7 @@ class PressureSolver:
         s = self.settings
         x.fill(0.0)
         self._project(b)
-        norm_b = math.sqrt(dot(xp, b, b))
+        norm_b = math.sqrt(self._dot(b, b))
         if norm_b == 0.0:
             return 0, 0.0
         hist = self.hist
@@ -520,7 +528,7 @@ class PressureSolver:
         self._precondition()
         self._project(self.z)
         xp.copyto(self.p, self.z)
-        dot_into(xp, self.r, self.z, hist, (0, 0))
+        self._dot_into(self.r, self.z, hist, (0, 0))
         n = x.size
         first = self.first_check
         if be.is_gpu_target and self._last_iterations > 1:
@@ -529,10 +537,10 @@ class PressureSolver:
         res = 1.0
         for it in range(1, s.max_iterations + 1):
             self.apply_operator(self.p, self.q)
-            dot_into(xp, self.p, self.q, hist, (1, it))
+            self._dot_into(self.p, self.q, hist, (1, it))
             cg_scalars(be, 1, hist=hist, it=it, stage=0, norm_b=norm_b, tol=s.tolerance)
             cg_update(be, n, x=x, r=self.r, p=self.p, q=self.q, hist=hist)
-            dot_into(xp, self.r, self.r, hist, (2, it))
+            self._dot_into(self.r, self.r, hist, (2, it))
             if it >= first or it == s.max_iterations:
                 stop, res = self._stopped(checked, it, norm_b, res)
                 checked = it
@@ -540,7 +548,7 @@ class PressureSolver:
                     return stop
             self._precondition()
             self._project(self.z)
-            dot_into(xp, self.r, self.z, hist, (0, it))
+            self._dot_into(self.r, self.z, hist, (0, it))
             cg_scalars(be, 1, hist=hist, it=it, stage=1, norm_b=norm_b, tol=s.tolerance)
             cg_direction(be, n, p=self.p, z=self.z, mask=self.mask, hist=hist)
         self._last_iterations = s.max_iterations

@@ -9,8 +9,10 @@ The sum is an allgather of the per-rank cell arrays added in rank order on every
 ranks add the same numbers in the same order.  Gas -> particle interpolation is local
 (owned and ghost rows alike; the ghosts' values are never used).
 
-This is the stepping stone of the issue's plan: the cells are not split yet (no halo
-cells, no distributed pressure solve), so the gas costs the same on every rank.
+This is the stepping stone of the issue's plan: runs do not split the cells yet, so the
+gas costs the same on every rank (the slabs, their halos and the distributed pressure
+solve exist: :mod:`.cells`, :mod:`.pressure`; the rest of the gas step on slabs does
+not).
 """
 from __future__ import annotations
 

@@ -1,0 +1,315 @@
+"""The pressure solve with the gas cells split over MPI ranks (issue 17, first piece:
+granulab.parallel.cells, granulab.parallel.pressure; docs/parallel.md "Gas cells over
+ranks").
+
+Two systems built by cfd/solver.py itself (a GasSolver's third step: its conductances G,
+right-hand side b and active cells): a bed column (inlet below, outlet on top: a
+Dirichlet face; a dense bed at ε 0.4-0.5 with Ergun drag, a bubble, the jump to the free
+board, a solid block across the cuts; 7 x 4 x 23 cells: neither 23 nor 7 divisible by 2 or
+3 ranks) and a closed box (walls only: singular, its right-hand side incompatible through
+a change of ε).  The one-process PressureSolver solves them here; tests/pressure_ranks.py
+solves them under ``mpiexec -n 2`` and ``-n 3`` (one module fixture, each launch once),
+cut along z and along x.  The one-process pieces (slabs, sub-grids, scatter / gather,
+the slab operator, the block-Jacobi preconditioner's symmetry) need no MPI."""
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from mpi_setup import _env, _launcher
+from granulab.backend import Backend
+from granulab.cfd import (CFDInputError, GasModel, GasSolver, InletZone, Outlet,
+                          PressureSettings, PressureSolver, StaggeredGrid)
+from granulab.cfd.stencil import FLUID
+from granulab.parallel.cells import CellSlabs, bounds_from_cuts, even_bounds
+from granulab.parallel.pressure import owned_active
+
+BE = Backend("cpu", np, 1)
+TOL = 1e-10
+RANKS = (2, 3)
+DRIVER = Path(__file__).resolve().parent / "pressure_ranks.py"
+
+
+def _ergun_beta(eps, U=0.3, d=1e-3, mu=1.81e-5, rho=1.204):
+    """Ergun (1952) drag coefficient β [kg/m³/s] of a bed of d [m] at superficial U."""
+    return 150.0 * mu * (1 - eps) ** 2 / (eps * d * d) + 1.75 * rho * (1 - eps) * U / d
+
+
+def _gas_system(grid, boundaries, eps, eps_last, geometry=None, steps=3, dt=1e-3):
+    """(G, active, b, singular) of the pressure equation of a GasSolver's last step:
+    ε then ``eps_last`` at its end (a ∂ε/∂t), Ergun drag where ε < 1."""
+    gas = GasSolver(GasModel(grid, boundaries=boundaries, geometry=geometry,
+                             transport_scalars=False, pressure=PressureSettings(tolerance=TOL)),
+                    BE)
+    gas.initialize_gas_fraction(eps)
+    gas.beta[...] = np.where(eps < 1.0, _ergun_beta(eps), 0.0)
+    for k in range(steps):
+        if k == steps - 1:
+            gas.set_gas_fraction(eps_last)
+        gas.step(dt)
+    flags = gas.model.arrays.flags
+    return (gas.conductance.copy(), (flags == FLUID).astype(np.int8), gas.rhs.copy(),
+            gas.pressure_solver.singular)
+
+
+def _bed():
+    grid = StaggeredGrid.from_bounds([0, 0, 0], [0.07, 0.04, 0.23], (7, 4, 23))
+    x, y, z = (grid.cell_centres()[..., a] for a in range(3))
+    eps = np.where(z < 0.10, 0.45 + 0.05 * np.sin(90 * x) * np.cos(60 * y), 1.0)
+    bubble = (x - 0.035) ** 2 + (y - 0.02) ** 2 + (z - 0.05) ** 2 < 0.015 ** 2
+    eps = np.where(bubble, 0.85, eps)
+    moved = (x - 0.035) ** 2 + (y - 0.02) ** 2 + (z - 0.053) ** 2 < 0.015 ** 2
+    eps_last = np.where(moved, 0.85, np.where(z < 0.10, eps, 1.0))
+    frac = np.ones(grid.shape)
+    frac[2:5, :, 14:17] = 0.0  # a solid block across the cuts (z 0.15 at 3 ranks, x 0.03 at 2)
+    return grid, _gas_system(grid, [InletZone("in", "z-", velocity=0.3), Outlet("out", "z+")],
+                             eps, eps_last, geometry=frac)
+
+
+def _closed():
+    grid = StaggeredGrid.from_bounds([0, 0, 0], [0.06, 0.03, 0.13], (6, 3, 13))
+    x, z = grid.cell_centres()[..., 0], grid.cell_centres()[..., 2]
+    eps = np.where(z < 0.06, 0.5, 1.0)
+    eps_last = np.where(z < 0.06 + 0.01 * np.sin(100 * x), 0.48, 1.0)
+    return grid, _gas_system(grid, [], eps, eps_last)
+
+
+def _dense(ps, active):
+    """The operator of ``ps`` as a dense matrix over the active cells."""
+    idx = np.flatnonzero(active)
+    A = np.zeros((idx.size, idx.size))
+    e, out = np.zeros(ps.grid.n_padded), np.zeros(ps.grid.n_padded)
+    for col, p in enumerate(idx):
+        e[p] = 1.0
+        ps.apply_operator(e, out)
+        A[:, col] = out[idx]
+        e[p] = 0.0
+    return A
+
+
+def _reference(grid, G, active, b, singular):
+    """One-process solve: dict of x, the projected b, iterations, residual, the dense
+    operator over the active cells, its smallest eigenvalue on the range of A, the
+    condition number and the solver."""
+    ps = PressureSolver(grid, active, BE, PressureSettings(tolerance=TOL), G.copy(), singular)
+    ps.update_coefficients()
+    bp, x = b.copy(), np.zeros_like(b)
+    it, res = ps.solve(bp, x)
+    A = _dense(ps, active)
+    lam = np.linalg.eigvalsh(A)
+    lam_min = lam[1] if singular else lam[0]
+    return dict(x=x, b=bp, it=it, res=res, A=A, lam_min=lam_min, kappa=lam[-1] / lam_min,
+                ps=ps)
+
+
+def _block_jacobi(grid, G, active, slabs):
+    """M(v): the block-Jacobi preconditioner without MPI, each slab's PressureSolver
+    V-cycle on its principal block (what DistributedPressureSolver applies on its rank),
+    for a global padded v; zero outside the active cells."""
+    blocks = []
+    for r in range(slabs.n_ranks):
+        ps = PressureSolver(slabs.subgrid(r), owned_active(slabs, r, slabs.scatter(active, r)),
+                            BE, PressureSettings(), slabs.scatter(G, r), False)
+        ps.update_coefficients()
+        blocks.append(ps)
+
+    def M(v):
+        parts = []
+        for r, ps in enumerate(blocks):
+            ps.r[...] = slabs.scatter(v, r)
+            ps._precondition()
+            parts.append(ps.z.copy())
+        return slabs.gather(parts) * active
+
+    return blocks, M
+
+
+def _pcg_iterations(s, slabs, tol=TOL):
+    """Iterations of textbook PCG (NumPy, the dense A of system ``s`` over its active
+    cells) with the block-Jacobi preconditioner of ``slabs`` (:func:`_block_jacobi`) to
+    ||r|| <= tol ||b||."""
+    A, idx, singular = s["ref"]["A"], np.flatnonzero(s["active"]), s["singular"]
+    _, M_full = _block_jacobi(s["grid"], s["G"], s["active"], slabs)
+    full = np.zeros(s["grid"].n_padded)
+
+    def M(v):
+        full[idx] = v
+        z = M_full(full)[idx]
+        return z - z.mean() if singular else z
+
+    b = s["ref"]["b"][idx]
+    x, r = np.zeros_like(b), b.copy()
+    z = M(r)
+    p, rz = z.copy(), r @ z
+    for it in range(1, 301):
+        q = A @ p
+        alpha = rz / (p @ q)
+        x += alpha * p
+        r -= alpha * q
+        if np.linalg.norm(r) <= tol * np.linalg.norm(b):
+            return it
+        z = M(r)
+        rz, rz_old = r @ z, rz
+        p = z + (rz / rz_old) * p
+    return 300
+
+
+@pytest.fixture(scope="module")
+def systems(tmp_path_factory):
+    """The two systems, their one-process solves and the N-rank results (each launch
+    once)."""
+    d = tmp_path_factory.mktemp("pressure")
+    out = {}
+    for name, build, axes in (("bed", _bed, (2, 0)), ("closed", _closed, (2,))):
+        grid, (G, active, b, singular) = build()
+        np.savez(d / f"system_{name}.npz", G=G, active=active, b=b, shape=grid.shape,
+                 spacing=grid.spacing, origin=grid.origin, periodic=grid.periodic,
+                 singular=singular, tolerance=TOL, axes=axes)
+        out[name] = dict(grid=grid, G=G, active=active, b=b, singular=singular, axes=axes,
+                         ref=_reference(grid, G, active, b, singular))
+    for n in RANKS:
+        r = subprocess.run([*_launcher(), "-n", str(n), sys.executable, str(DRIVER), str(d)],
+                           env=_env(), capture_output=True, text=True, timeout=300)
+        assert r.returncode == 0, r.stdout + r.stderr
+    return d, out
+
+
+def _results(d, name, axis, n, tag=""):
+    return np.load(d / f"result_{name}_{'xyz'[axis]}_{n}{tag}.npz")
+
+
+def _zero_mean(x, active):
+    return np.where(active != 0, x - x[active != 0].mean(), 0.0)
+
+
+def test_the_ranks_solve_agrees_with_one_process(systems):
+    """For each system, cut axis and rank count: every rank stops at the same iteration
+    with the same residual (<= 1e-10); the gathered solution's true residual
+    ||b - A x|| / ||b|| <= 1e-10 (one-process operator); its difference from the
+    one-process solution <= 2 (res_1 + res_N) ||b|| / (λ_min ||x_1||), twice the bound
+    exact arithmetic gives (x_N - x_1 = A⁻¹(r_1 - r_N), λ_min the smallest eigenvalue of
+    A on its range); the iteration count that of textbook PCG (NumPy, dense A) with the
+    same block-Jacobi preconditioner (:func:`_block_jacobi`) to within one.
+    Measured (2 / 3 ranks; one process in brackets):
+    bed z: 23 / 26 iterations (10), difference 2.2e-12 / 4.4e-12, bound 1.3e-9 / 1.9e-9,
+    true residual 2.2e-11 / 4.7e-11; bed x: 29 / 35 (10), 5.4e-12 / 3.0e-12,
+    3.1e-9 / 2.0e-9, 9.7e-11 / 5.0e-11; closed z: 15 / 20 (7), 7.6e-12 / 1.2e-11,
+    1.2e-9 / 1.4e-9, 2.0e-11 / 2.5e-11 (κ 6.6e3 bed, 8.1e2 closed).  The textbook counts
+    are 23 / 26, 30 / 35, 15 / 20; with exact block inverses instead of the V-cycles
+    20 / 25, 29 / 34, 12 / 18: the growth with the ranks is block Jacobi's (no coupling
+    between the slabs but through the Krylov iteration), not the V-cycle's."""
+    d, out = systems
+    for name, s in out.items():
+        ref = s["ref"]
+        assert ref["res"] <= TOL
+        b, x1 = ref["b"], ref["x"]
+        if s["singular"]:
+            x1 = _zero_mean(x1, s["active"])
+        for axis in s["axes"]:
+            for n in RANKS:
+                res = _results(d, name, axis, n)
+                stops = res["stops"]
+                assert np.all(stops == stops[0]), (name, axis, n, stops)
+                it, r_n = int(stops[0, 0]), float(stops[0, 1])
+                textbook = _pcg_iterations(s, CellSlabs.even(s["grid"], axis, n))
+                assert r_n <= TOL and abs(it - textbook) <= 1, (name, axis, n, it, textbook)
+                xn = res["x"]
+                Ax = np.zeros_like(xn)
+                ref["ps"].apply_operator(xn, Ax)
+                true_res = np.linalg.norm((b - Ax) * s["active"]) / np.linalg.norm(b)
+                assert true_res <= TOL, (name, axis, n, true_res)
+                if s["singular"]:
+                    xn = _zero_mean(xn, s["active"])
+                diff = np.linalg.norm(xn - x1) / np.linalg.norm(x1)
+                bound = 2 * (ref["res"] + r_n) * np.linalg.norm(b) / (
+                    ref["lam_min"] * np.linalg.norm(x1))
+                assert diff <= bound, (name, axis, n, diff, bound)
+
+
+def test_the_ranks_halos_and_the_unconverged_stop(systems):
+    """Each rank's slab solution carries the neighbours' boundary layers in its padding
+    (the halo exchange: the slab equals the scatter of the gathered solution, to the
+    bit); with max_iterations = 2 every rank returns (2, the same residual > tolerance),
+    the return GasSolver.step turns into PressureSolveError."""
+    d, out = systems
+    for name, s in out.items():
+        for axis in s["axes"]:
+            for n in RANKS:
+                res = _results(d, name, axis, n)
+                slabs = CellSlabs.even(s["grid"], axis, n)
+                for r in range(n):
+                    assert np.array_equal(res[f"part{r}"], slabs.scatter(res["x"], r))
+                capped = _results(d, name, axis, n, "_capped")["stops"]
+                assert np.all(capped == capped[0]) and capped[0, 0] == 2 and capped[0, 1] > TOL
+
+
+def test_slab_bounds_and_their_errors():
+    assert even_bounds(23, 3) == (0, 7, 15, 23)
+    assert even_bounds(7, 2) == (0, 3, 7)
+    grid = StaggeredGrid.from_bounds([0, 0, -0.05], [0.07, 0.04, 0.18], (7, 4, 23))
+    assert CellSlabs.from_counts(grid, 2, [10, 13]).bounds == (0, 10, 23)
+    # particle cuts (parallel/decomposition.py: ends at infinity) to the nearest edges
+    assert bounds_from_cuts(grid, 2, [-np.inf, 0.0149, 0.1151, np.inf]) == (0, 6, 17, 23)
+    assert CellSlabs.from_cuts(grid, 0, [-np.inf, 0.031, np.inf]).bounds == (0, 3, 7)
+    with pytest.raises(CFDInputError, match=r"gas\.cells\.z.*>= 2 cells per rank.*\[1, 22\]"):
+        CellSlabs.from_counts(grid, 2, [1, 22])
+    with pytest.raises(CFDInputError, match=r"gas\.cells\.x = 7.*>= 2 cells per rank"):
+        CellSlabs.even(grid, 0, 4)
+    with pytest.raises(CFDInputError, match="slab bounds"):
+        CellSlabs(grid, 2, (0, 10, 20))
+    periodic = StaggeredGrid((4, 4, 8), 0.01, periodic=(True, False, False))
+    with pytest.raises(CFDInputError, match="periodic cut axis is not supported"):
+        CellSlabs.even(periodic, 0, 2)
+    assert CellSlabs.even(periodic, 0, 1).subgrid(0) == periodic
+
+
+def test_subgrids_scatter_and_gather():
+    grid = StaggeredGrid.from_bounds([0, 0, -0.05], [0.07, 0.04, 0.18], (7, 4, 23),
+                                     periodic=(False, True, False))
+    rng = np.random.default_rng(1)
+    cells, faces = rng.normal(size=grid.n_padded), rng.normal(size=3 * grid.n_padded)
+    for axis in (0, 2):
+        slabs = CellSlabs.even(grid, axis, 3)
+        for r in range(3):
+            sub = slabs.subgrid(r)
+            assert sub.shape[axis] == slabs.count(r) and sub.spacing == grid.spacing
+            assert sub.origin[axis] == pytest.approx(grid.edges(axis)[slabs.bounds[r]], abs=1e-15)
+            assert sub.periodic == (False, True, False)
+            # the slab's padding: the neighbour's boundary layer (or the domain ghosts)
+            part = slabs.scatter(cells, r).reshape(sub.padded_shape)
+            full = cells.reshape(grid.padded_shape)
+            lo = slabs.bounds[r]
+            assert np.array_equal(np.take(part, 0, axis), np.take(full, lo, axis))
+            fb = slabs.scatter(faces, r).reshape(3, *sub.padded_shape)[axis]
+            assert np.array_equal(np.take(fb, 0, axis),  # the slab's lower face
+                                  np.take(faces.reshape(3, *grid.padded_shape)[axis], lo, axis))
+        for a in (cells, faces):
+            assert np.array_equal(slabs.gather([slabs.scatter(a, r) for r in range(3)]), a)
+
+
+def test_slab_operator_and_block_jacobi_preconditioner():
+    """On the bed system cut in 3 slabs along z: the slab operator on the scattered x
+    (its padding the neighbours' values) gives the global A x on the owned cells, to the
+    bit; the block-Jacobi preconditioner (each slab's V-cycle on its principal block,
+    tested without MPI) is symmetric, r2·M r1 = r1·M r2 to 1e-13 relative (measured
+    5.7e-15; 1.8e-16 .. 5.7e-15 over 2 and 3 slabs along x and z), and positive."""
+    grid, (G, active, b, _) = _bed()
+    slabs = CellSlabs.even(grid, 2, 3)
+    glob = PressureSolver(grid, active, BE, PressureSettings(), G.copy(), False)
+    rng = np.random.default_rng(2)
+    x = rng.normal(size=grid.n_padded) * active
+    Ax = np.zeros_like(x)
+    glob.apply_operator(x, Ax)
+    blocks, M = _block_jacobi(grid, G, active, slabs)
+    for r, ps in enumerate(blocks):
+        out = np.zeros(ps.grid.n_padded)
+        ps.apply_operator(slabs.scatter(x, r), out)
+        assert np.array_equal(slabs.owned(out, r), slabs.owned(slabs.scatter(Ax, r), r))
+    r1, r2 = (rng.normal(size=grid.n_padded) * active for _ in range(2))
+    a, c = r2 @ M(r1), r1 @ M(r2)
+    assert abs(a - c) <= 1e-13 * abs(a), (a, c)
+    assert r1 @ M(r1) > 0 and r2 @ M(r2) > 0
