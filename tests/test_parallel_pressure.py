@@ -313,3 +313,44 @@ def test_slab_operator_and_block_jacobi_preconditioner():
     a, c = r2 @ M(r1), r1 @ M(r2)
     assert abs(a - c) <= 1e-13 * abs(a), (a, c)
     assert r1 @ M(r1) > 0 and r2 @ M(r2) > 0
+
+
+def test_momentum_predictor_on_slabs_with_a_two_cell_overlap():
+    """The explicit (AB2, TVD, Smagorinsky) momentum predictor of a nozzle jet against
+    the fluidisation gas (8 x 8 x 16 cells, tests/test_semi_implicit.py's jet) after 6
+    gas steps, run on 3 slabs cut along z and along x, each widened by 2 cells on its cut
+    sides (CellSlabs overlap: the reach of the TVD upwind-upwind value and of the
+    cross-flux cells): the gathered u*, conductances G and AB2 history of every slab's
+    own faces equal the one-process predictor's, to the bit (the same arithmetic per
+    face).  The plan it proves for the gas step on slabs (docs/parallel.md)."""
+    from granulab.cfd import Jet
+    from granulab.cfd.momentum import momentum_predictor
+
+    grid = StaggeredGrid((8, 8, 16), 0.01)
+    jet = Jet("nozzle", position=(0.04, 0.04, 0.12), direction=(0, 0, -1),
+              mass_flow=3.6 / 3600.0, diameter=0.002)
+    gas = GasSolver(GasModel(grid, jets=[jet], transport_scalars=False, turbulence="smagorinsky",
+                             boundaries=[InletZone("plate", "z-", velocity=0.3),
+                                         Outlet("top", "z+")]), BE)
+    for _ in range(6):
+        gas.step()
+    dt = gas.stable_dt()
+    gas.turbulence.update(BE, grid, gas.nu_eff, gas.vel, gas.flags, gas.dims, gas.h, gas.nu)
+    args = gas.predictor_arguments(dt)
+    assert args["c_old"] > 0.0 and np.ptp(gas.nu_eff) > 0.0
+    ref = {k: v.copy() for k, v in args.items() if k in ("hist", "G")}
+    ref["vel_star"] = np.zeros(3 * grid.n_padded)
+    momentum_predictor(BE, grid.n_face_threads, w=args["vel"], mode=0,
+                       **{**args, **{"hist": ref["hist"], "G": ref["G"],
+                                     "vel_star": ref["vel_star"]}})
+    for axis in (2, 0):
+        slabs = CellSlabs.even(grid, axis, 3)
+        parts = {k: [] for k in ref}
+        for r in range(3):
+            kw = slabs.scatter_arguments(args, r, overlap=2)
+            kw["vel_star"] = np.zeros_like(kw["vel"])
+            momentum_predictor(BE, slabs.subgrid(r, 2).n_face_threads, w=kw["vel"], mode=0, **kw)
+            for k in parts:
+                parts[k].append(kw[k])
+        for k in ref:
+            assert np.array_equal(slabs.gather(parts[k], overlap=2), ref[k]), (axis, k)

@@ -290,20 +290,8 @@ class GasSolver:
             xp.copyto(self.eps_new, self.eps_old)
         self.turbulence.update(be, grid, self.nu_eff, self.vel, self.flags, self.dims,
                                self.h, self.nu)
-        if m.time_scheme == "ab2" and self._dt_prev > 0.0:
-            r = dt / self._dt_prev
-            c_new, c_old = 1.0 + 0.5 * r, 0.5 * r
-        else:
-            c_new, c_old = 1.0, 0.0
         inv_rho = 1.0 / self.rho
-        gx, gy, gz = (float(v) for v in m.gravity)
-        kw = dict(vel=self.vel, hist=self.history, G=self.conductance, pressure=self.pressure,
-                  eps_old=self.eps_old, eps_new=self.eps_new, open_frac=self.open_fraction,
-                  beta=self.beta_array, source=self.source, jet_momentum=self.jet_momentum,
-                  mass_source=self.mass_source, nu_eff=self.nu_eff, flags=self.flags,
-                  face_bc=self.face_bc, coef=self._coef, const=self._const, dims=self.dims,
-                  h=self.h, dt=dt, inv_rho=inv_rho,
-                  gx=gx, gy=gy, gz=gz, c_new=c_new, c_old=c_old, scheme=self.momentum_scheme)
+        kw = self.predictor_arguments(dt)
         if m.semi_implicit:
             self._semi_implicit_predictor(kw)
         else:
@@ -358,6 +346,25 @@ class GasSolver:
                 f"(stable_dt() = {self.stable_dt():.3g} s)", step=self.step_count,
                 time=self.time, max_cfl=cfl)
         return diag
+
+    def predictor_arguments(self, dt: float) -> dict:
+        """The keyword arguments of :func:`~.momentum.momentum_predictor` (but ``w``,
+        ``vel_star`` and ``mode``) for a step of ``dt`` [s] from the current state: the
+        device arrays themselves, the AB2 weights from the previous step's dt."""
+        m = self.model
+        if m.time_scheme == "ab2" and self._dt_prev > 0.0:
+            r = dt / self._dt_prev
+            c_new, c_old = 1.0 + 0.5 * r, 0.5 * r
+        else:
+            c_new, c_old = 1.0, 0.0
+        gx, gy, gz = (float(v) for v in m.gravity)
+        return dict(vel=self.vel, hist=self.history, G=self.conductance, pressure=self.pressure,
+                    eps_old=self.eps_old, eps_new=self.eps_new, open_frac=self.open_fraction,
+                    beta=self.beta_array, source=self.source, jet_momentum=self.jet_momentum,
+                    mass_source=self.mass_source, nu_eff=self.nu_eff, flags=self.flags,
+                    face_bc=self.face_bc, coef=self._coef, const=self._const, dims=self.dims,
+                    h=self.h, dt=dt, inv_rho=1.0 / self.rho, gx=gx, gy=gy, gz=gz,
+                    c_new=c_new, c_old=c_old, scheme=self.momentum_scheme)
 
     def _semi_implicit_predictor(self, kw: dict) -> None:
         """u* of the semi-implicit momentum system (cfd/momentum.py).

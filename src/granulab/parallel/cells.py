@@ -20,6 +20,12 @@ copies: every rank sends up and receives from below, then sends down and receive
 above, so no ordering of the ranks can deadlock; the end ranks' missing neighbours are
 MPI.PROC_NULL and their domain ghosts stay as they are).
 
+Overlap: a slab widened by ``overlap`` cells on each cut side (:meth:`CellSlabs.extent`)
+is a sub-grid whose interior includes the neighbours' first cells; a face kernel run on
+it computes the slab's own faces as on the whole grid as long as their stencil stays
+inside (the momentum predictor: 2 cells, tests/test_parallel_pressure.py); the
+widened faces near its edges are wrong and not kept (:meth:`CellSlabs.gather`).
+
 A periodic cut axis is refused for more than one rank (its wrap-around neighbours and
 the duplicate face 0 of cfd/stencil.py are not handled yet).
 """
@@ -115,13 +121,21 @@ class CellSlabs:
         """Cells of slab ``r`` along the cut axis."""
         return self.bounds[r + 1] - self.bounds[r]
 
-    def subgrid(self, r: int) -> StaggeredGrid:
-        """The grid of slab ``r``: its lower corner, its shape, the same spacing; the cut
-        axis is not periodic (unless there is one slab)."""
+    def extent(self, r: int, overlap: int = 0) -> tuple[int, int]:
+        """(first cell, end) along the cut axis of slab ``r`` widened by ``overlap`` cells
+        on each cut side (not past the domain's ends)."""
+        n = self.grid.shape[self.axis]
+        return max(0, self.bounds[r] - overlap), min(n, self.bounds[r + 1] + overlap)
+
+    def subgrid(self, r: int, overlap: int = 0) -> StaggeredGrid:
+        """The grid of slab ``r`` (widened by ``overlap`` cells, :meth:`extent`): its lower
+        corner, its shape, the same spacing; the cut axis is not periodic (unless there
+        is one slab)."""
         g, a = self.grid, self.axis
+        lo, hi = self.extent(r, overlap)
         shape, origin, periodic = list(g.shape), list(g.origin), list(g.periodic)
-        shape[a] = self.count(r)
-        origin[a] = g.origin[a] + self.bounds[r] * g.spacing[a]
+        shape[a] = hi - lo
+        origin[a] = g.origin[a] + lo * g.spacing[a]
         if self.n_ranks > 1:
             periodic[a] = False
         return StaggeredGrid(tuple(shape), g.spacing, tuple(origin), tuple(periodic))
@@ -135,11 +149,12 @@ class CellSlabs:
         sl[1 + self.axis] = slice(lo, hi)
         return v[tuple(sl)]
 
-    def owned(self, a, r: int):
-        """View of slab ``r``'s owned layers 1 .. n_r of a slab array ``a`` (blocks of
-        padded slab arrays: (k, ..n_r.., ., .)), e.g. for its share of a dot product."""
-        shape = self.subgrid(r).padded_shape
-        return self._layers(a, 1, self.count(r) + 1, shape)
+    def owned(self, a, r: int, overlap: int = 0):
+        """View of slab ``r``'s owned layers (1 .. n_r without overlap) of a slab array
+        ``a`` (blocks of padded slab arrays: (k, ..n_r.., ., .)), e.g. for its share of a
+        dot product."""
+        o = self.bounds[r] - self.extent(r, overlap)[0]
+        return self._layers(a, o + 1, o + self.count(r) + 1, self.subgrid(r, overlap).padded_shape)
 
     def layer(self, a, r: int, index: int):
         """View of padded layer ``index`` (0 .. n_r + 1) along the cut axis of slab ``r``'s
@@ -147,25 +162,42 @@ class CellSlabs:
         return self._layers(a, index, index + 1, self.subgrid(r).padded_shape)
 
     # -- scatter / gather --------------------------------------------------------------
-    def scatter(self, a, r: int) -> np.ndarray:
-        """Slab ``r``'s array (a contiguous copy) of the global array ``a``: padded cell
-        fields (N,), face fields (3 N,) or any blocks of padded arrays (k N,).  Its
-        padding along the cut axis holds the neighbours' boundary layers."""
-        lo, hi = self.bounds[r], self.bounds[r + 1]
+    def scatter(self, a, r: int, overlap: int = 0) -> np.ndarray:
+        """Slab ``r``'s array (a contiguous copy; widened by ``overlap`` cells) of the
+        global array ``a``: padded cell fields (N,), face fields (3 N,) or any blocks of
+        padded arrays (k N,).  Its padding along the cut axis holds the neighbours'
+        layers."""
+        lo, hi = self.extent(r, overlap)
         return np.ascontiguousarray(self._layers(a, lo, hi + 2, self.grid.padded_shape)).ravel()
 
-    def gather(self, parts) -> np.ndarray:
-        """The global array of the slabs' arrays ``parts`` (rank order): every rank's
-        owned layers, the domain's ghost layers from the first and the last slab."""
+    def scatter_arguments(self, args: dict, r: int, overlap: int = 0) -> dict:
+        """A kernel's keyword arguments for slab ``r`` (widened by ``overlap``): every
+        host array made of whole padded blocks scattered (:meth:`scatter`), ``dims``
+        (cfd/stencil.py ``face_context``) the slab grid's; the rest as they are."""
+        N, out = self.grid.n_padded, {}
+        for key, v in args.items():
+            if isinstance(v, np.ndarray) and v.ndim == 1 and v.size >= N and v.size % N == 0:
+                v = self.scatter(v, r, overlap)
+            out[key] = v
+        if "dims" in out:
+            out["dims"] = self.subgrid(r, overlap).dims
+        return out
+
+    def gather(self, parts, overlap: int = 0) -> np.ndarray:
+        """The global array of the slabs' arrays ``parts`` (rank order; widened by
+        ``overlap``): every rank's owned layers, the domain's ghost layers from the first
+        and the last slab."""
         pshape = self.grid.padded_shape
-        k = np.asarray(parts[0]).size // self.subgrid(0).n_padded
+        k = np.asarray(parts[0]).size // self.subgrid(0, overlap).n_padded
         out = np.zeros(k * self.grid.n_padded, dtype=np.asarray(parts[0]).dtype)
         last = self.n_ranks - 1
         for r, part in enumerate(parts):
             lo, n = self.bounds[r], self.count(r)
+            o = lo - self.extent(r, overlap)[0]
             first = 0 if r == 0 else 1
             end = n + 2 if r == last else n + 1
-            src = self._layers(np.asarray(part), first, end, self.subgrid(r).padded_shape)
+            src = self._layers(np.asarray(part), o + first, o + end,
+                               self.subgrid(r, overlap).padded_shape)
             self._layers(out, lo + first, lo + end, pshape)[...] = src
         return out
 
