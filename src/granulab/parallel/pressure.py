@@ -49,10 +49,9 @@ class DistributedPressureSolver(PressureSolver):
     Jacobi preconditioned (module docstring).
 
     ``active`` (host, the slab's padded layout, int8/bool) marks the unknowns of the
-    slab (its cut-axis padding is ignored: those cells are the neighbours',
-    :func:`owned_active`);
-    ``conductance`` is the slab's face array G (3 N_slab, device), the cut faces'
-    conductances included (:meth:`~.cells.CellSlabs.scatter` of the global G gives
+    slab (its cut-axis padding is ignored, :func:`owned_active`: those cells are the
+    neighbours'); ``conductance`` is the slab's face array G (3 N_slab, device), the cut
+    faces' conductances included (:meth:`~.cells.CellSlabs.scatter` of the global G gives
     them); ``singular``: the global system has no Dirichlet face.  Vectors passed to
     :meth:`solve` and :meth:`apply_operator` are slab arrays; the solution's padding
     along the cut axis is filled with the neighbours' values on return.
