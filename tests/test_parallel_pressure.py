@@ -26,11 +26,15 @@ from granulab.cfd import (CFDInputError, GasModel, GasSolver, InletZone, Outlet,
                           PressureSettings, PressureSolver, StaggeredGrid)
 from granulab.cfd.stencil import FLUID
 from granulab.parallel.cells import CellSlabs, bounds_from_cuts, even_bounds
+from granulab.parallel.coarse import COARSE_CELLS, coarse_blocks
 from granulab.parallel.pressure import owned_active
 
 BE = Backend("cpu", np, 1)
 TOL = 1e-10
 RANKS = (2, 3)
+#: the coarse-corrected solve's iterations at most this times the one-process PCG's
+#: (measured 1.6 .. 2.0, test_the_coarse_correction)
+MARGIN = 2.0
 DRIVER = Path(__file__).resolve().parent / "pressure_ranks.py"
 
 
@@ -128,22 +132,58 @@ def _block_jacobi(grid, G, active, slabs):
     return blocks, M
 
 
-def _pcg_iterations(s, slabs, tol=TOL):
-    """Iterations of textbook PCG (NumPy, the dense A of system ``s`` over its active
-    cells) with the block-Jacobi preconditioner of ``slabs`` (:func:`_block_jacobi`) to
-    ||r|| <= tol ||b||."""
-    A, idx, singular = s["ref"]["A"], np.flatnonzero(s["active"]), s["singular"]
-    _, M_full = _block_jacobi(s["grid"], s["G"], s["active"], slabs)
-    full = np.zeros(s["grid"].n_padded)
+def _preconditioners(s, slabs):
+    """(block Jacobi B, the two-level M = Q + (I - Q A) B (I - A Q), the Galerkin coarse
+    operator A_c = Pᵀ A P) of system ``s`` on ``slabs``, dense NumPy over the active
+    cells: B from :func:`_block_jacobi`, P piecewise constant on the aggregates of
+    parallel/coarse.py, Q = P A_c⁺ Pᵀ -- what DistributedPressureSolver applies, written
+    out independently of it."""
+    A, idx, grid = s["ref"]["A"], np.flatnonzero(s["active"]), s["grid"]
+    _, M_full = _block_jacobi(grid, s["G"], s["active"], slabs)
+    full = np.zeros(grid.n_padded)
 
-    def M(v):
+    def B(v):
         full[idx] = v
-        z = M_full(full)[idx]
+        return M_full(full)[idx]
+
+    blocks, shape = coarse_blocks(grid, COARSE_CELLS)
+    coords = (np.stack(np.unravel_index(idx, grid.padded_shape), axis=1) - 1) // blocks
+    _, agg = np.unique(np.ravel_multi_index(tuple(coords.T), shape), return_inverse=True)
+    P = np.zeros((idx.size, agg.max() + 1))
+    P[np.arange(idx.size), agg] = 1.0
+    Ac = P.T @ A @ P
+    Q = P @ np.linalg.pinv(Ac) @ P.T
+
+    def two_level(v):
+        z = Q @ v
+        z = z + B(v - A @ z)
+        return z + Q @ (v - A @ z)
+
+    return B, two_level, Ac
+
+
+def _preconditioners_of(s, axis, n):
+    """:func:`_preconditioners` of system ``s`` on ``n`` even slabs along ``axis``, built
+    once per module (kept in ``s``)."""
+    cache = s.setdefault("preconditioners", {})
+    if (axis, n) not in cache:
+        cache[axis, n] = _preconditioners(s, CellSlabs.even(s["grid"], axis, n))
+    return cache[axis, n]
+
+
+def _pcg_iterations(s, M, tol=TOL):
+    """Iterations of textbook PCG (NumPy, the dense A of system ``s`` over its active
+    cells) with the preconditioner ``M`` (on vectors over the active cells;
+    :func:`_preconditioners`) to ||r|| <= tol ||b||."""
+    A, singular = s["ref"]["A"], s["singular"]
+
+    def Mp(v):
+        z = M(v)
         return z - z.mean() if singular else z
 
-    b = s["ref"]["b"][idx]
+    b = s["ref"]["b"][np.flatnonzero(s["active"])]
     x, r = np.zeros_like(b), b.copy()
-    z = M(r)
+    z = Mp(r)
     p, rz = z.copy(), r @ z
     for it in range(1, 301):
         q = A @ p
@@ -152,7 +192,7 @@ def _pcg_iterations(s, slabs, tol=TOL):
         r -= alpha * q
         if np.linalg.norm(r) <= tol * np.linalg.norm(b):
             return it
-        z = M(r)
+        z = Mp(r)
         rz, rz_old = r @ z, rz
         p = z + (rz / rz_old) * p
     return 300
@@ -187,21 +227,23 @@ def _zero_mean(x, active):
 
 
 def test_the_ranks_solve_agrees_with_one_process(systems):
-    """For each system, cut axis and rank count: every rank stops at the same iteration
-    with the same residual (<= 1e-10); the gathered solution's true residual
-    ||b - A x|| / ||b|| <= 1e-10 (one-process operator); its difference from the
-    one-process solution <= 2 (res_1 + res_N) ||b|| / (λ_min ||x_1||), twice the bound
-    exact arithmetic gives (x_N - x_1 = A⁻¹(r_1 - r_N), λ_min the smallest eigenvalue of
-    A on its range); the iteration count that of textbook PCG (NumPy, dense A) with the
-    same block-Jacobi preconditioner (:func:`_block_jacobi`) to within one.
-    Measured (2 / 3 ranks; one process in brackets):
+    """For each system, cut axis and rank count, with block Jacobi alone and with the
+    coarse correction: every rank stops at the same iteration with the same residual
+    (<= 1e-10); the gathered solution's true residual ||b - A x|| / ||b|| <= 1e-10
+    (one-process operator); its difference from the one-process solution <= 2 (res_1 +
+    res_N) ||b|| / (λ_min ||x_1||), twice the bound exact arithmetic gives (x_N - x_1 =
+    A⁻¹(r_1 - r_N), λ_min the smallest eigenvalue of A on its range); the iteration count
+    that of textbook PCG (NumPy, dense A) with the same preconditioner
+    (:func:`_preconditioners`) to within one.
+    Measured, block Jacobi (2 / 3 ranks; one process in brackets):
     bed z: 23 / 26 iterations (10), difference 2.2e-12 / 4.4e-12, bound 1.3e-9 / 1.9e-9,
     true residual 2.2e-11 / 4.7e-11; bed x: 29 / 35 (10), 5.4e-12 / 3.0e-12,
     3.1e-9 / 2.0e-9, 9.7e-11 / 5.0e-11; closed z: 15 / 20 (7), 7.6e-12 / 1.2e-11,
     1.2e-9 / 1.4e-9, 2.0e-11 / 2.5e-11 (κ 6.6e3 bed, 8.1e2 closed).  The textbook counts
     are 23 / 26, 30 / 35, 15 / 20; with exact block inverses instead of the V-cycles
     20 / 25, 29 / 34, 12 / 18: the growth with the ranks is block Jacobi's (no coupling
-    between the slabs but through the Krylov iteration), not the V-cycle's."""
+    between the slabs but through the Krylov iteration), not the V-cycle's.
+    With the coarse correction: see :func:`test_the_coarse_correction`."""
     d, out = systems
     for name, s in out.items():
         ref = s["ref"]
@@ -211,23 +253,57 @@ def test_the_ranks_solve_agrees_with_one_process(systems):
             x1 = _zero_mean(x1, s["active"])
         for axis in s["axes"]:
             for n in RANKS:
+                B, two_level, _ = _preconditioners_of(s, axis, n)
+                for tag, M in (("_bj", B), ("", two_level)):
+                    res = _results(d, name, axis, n, tag)
+                    stops = res["stops"]
+                    assert np.all(stops == stops[0]), (name, axis, n, tag, stops)
+                    it, r_n = int(stops[0, 0]), float(stops[0, 1])
+                    textbook = _pcg_iterations(s, M)
+                    assert r_n <= TOL and abs(it - textbook) <= 1, (name, axis, n, tag, it,
+                                                                    textbook)
+                    xn = res["x"]
+                    Ax = np.zeros_like(xn)
+                    ref["ps"].apply_operator(xn, Ax)
+                    true_res = np.linalg.norm((b - Ax) * s["active"]) / np.linalg.norm(b)
+                    assert true_res <= TOL, (name, axis, n, tag, true_res)
+                    if s["singular"]:
+                        xn = _zero_mean(xn, s["active"])
+                    diff = np.linalg.norm(xn - x1) / np.linalg.norm(x1)
+                    bound = 2 * (ref["res"] + r_n) * np.linalg.norm(b) / (
+                        ref["lam_min"] * np.linalg.norm(x1))
+                    assert diff <= bound, (name, axis, n, tag, diff, bound)
+
+
+def test_the_coarse_correction(systems):
+    """The two-level preconditioner (parallel/coarse.py, parallel/pressure.py) on 2 and 3
+    ranks: the coarse operator the ranks probe is the Galerkin Pᵀ A P (dense, NumPy) to
+    1e-12 relative; the preconditioner is symmetric, r2·M r1 = r1·M r2 to 1e-12
+    relative, and positive; the iterations are fewer than block Jacobi's alone and at
+    most MARGIN (2) times the one-process multigrid PCG's.
+    Measured (2 / 3 ranks, coarse space 94 aggregates of 2 x 2 x 2 cells on the bed,
+    42 on the closed box; one process in brackets, block Jacobi alone in braces):
+    bed z 16 / 17 (10) {23 / 26}, bed x 20 / 17 (10) {29 / 35}, closed z 12 / 14 (7)
+    {15 / 20}: a third fewer than block Jacobi, half as many as it adds, the growth from
+    2 to 3 ranks gone, but still 1.6 .. 2.0 times the one-process count.  Textbook
+    PCG with the same dense M gives the same counts; with 12 / 8 aggregates
+    (coarse_cells 16) 20 / 22, 24 / 27, 15 / 17.  Solution differences 2.2e-12 ..
+    1.6e-11 (bounds 1.4e-9 .. 2.9e-9), true residuals 2.2e-11 .. 8.9e-11; symmetry
+    0 .. 2.1e-15 relative; probed A_c to 2.8e-16 relative."""
+    d, out = systems
+    for name, s in out.items():
+        ref = s["ref"]
+        for axis in s["axes"]:
+            for n in RANKS:
                 res = _results(d, name, axis, n)
-                stops = res["stops"]
-                assert np.all(stops == stops[0]), (name, axis, n, stops)
-                it, r_n = int(stops[0, 0]), float(stops[0, 1])
-                textbook = _pcg_iterations(s, CellSlabs.even(s["grid"], axis, n))
-                assert r_n <= TOL and abs(it - textbook) <= 1, (name, axis, n, it, textbook)
-                xn = res["x"]
-                Ax = np.zeros_like(xn)
-                ref["ps"].apply_operator(xn, Ax)
-                true_res = np.linalg.norm((b - Ax) * s["active"]) / np.linalg.norm(b)
-                assert true_res <= TOL, (name, axis, n, true_res)
-                if s["singular"]:
-                    xn = _zero_mean(xn, s["active"])
-                diff = np.linalg.norm(xn - x1) / np.linalg.norm(x1)
-                bound = 2 * (ref["res"] + r_n) * np.linalg.norm(b) / (
-                    ref["lam_min"] * np.linalg.norm(x1))
-                assert diff <= bound, (name, axis, n, diff, bound)
+                _, _, Ac = _preconditioners_of(s, axis, n)
+                scale = np.abs(Ac).max()
+                assert np.abs(res["coarse_matrix"] - Ac).max() <= 1e-12 * scale, (name, axis, n)
+                a, c, p1, p2 = res["symmetry"]
+                assert abs(a - c) <= 1e-12 * abs(a) and p1 > 0 and p2 > 0, (name, axis, n, a, c)
+                it = int(res["stops"][0, 0])
+                assert it <= MARGIN * ref["it"], (name, axis, n, it, ref["it"])
+                assert it < int(_results(d, name, axis, n, "_bj")["stops"][0, 0])
 
 
 def test_the_ranks_halos_and_the_unconverged_stop(systems):

@@ -343,6 +343,20 @@ def check_periodic_shape(grid: StaggeredGrid) -> None:
                                 "an even number of cells (or 1) on a periodic axis")
 
 
+def coarser_level(shape, periodic) -> tuple[tuple[int, int, int], tuple[int, int, int]] | None:
+    """(coarsening factors, interior shape) of the multigrid level below one of interior
+    ``shape`` with ``periodic`` axes (module docstring: 2 per axis, ceil; an axis of 1
+    stays; a periodic axis only while it stays even), or None where ``shape`` is the
+    coarsest (at most 8 cells, or no axis to coarsen)."""
+    if shape[0] * shape[1] * shape[2] <= 8:
+        return None
+    f = tuple(1 if n == 1 else (2 if (not p or n % 4 == 0 or n == 2) else 1)
+              for n, p in zip(shape, periodic))
+    if f == (1, 1, 1):
+        return None
+    return f, tuple(-(-n // c) for n, c in zip(shape, f))
+
+
 class PressureSolver:
     """PCG with a geometric-multigrid preconditioner on the padded cell layout.
 
@@ -384,13 +398,10 @@ class PressureSolver:
         act3 = act.reshape(grid.padded_shape)
         while len(self.levels) < settings.max_levels:
             shape = self.levels[-1].shape
-            if shape[0] * shape[1] * shape[2] <= 8:
+            step = coarser_level(shape, per)
+            if step is None:
                 break
-            f = tuple(1 if n == 1 else (2 if (not p or n % 4 == 0 or n == 2) else 1)
-                      for n, p in zip(shape, per))
-            if f == (1, 1, 1):
-                break
-            cshape = tuple(-(-n // c) for n, c in zip(shape, f))
+            f, cshape = step
             inner = act3[1:-1, 1:-1, 1:-1]
             pad = [(0, c * m - n) for n, c, m in zip(shape, f, cshape)]
             inner = np.pad(inner, pad)

@@ -17,8 +17,28 @@ its vectors on the slabs of :mod:`.cells`.
   so M is, and PCG stays valid (Saad 2003, Iterative Methods for Sparse Linear Systems,
   2nd ed., §12.2 block Jacobi, §9.2 preconditioned CG).  More ranks: smaller blocks, a
   weaker preconditioner, more iterations (tests/test_parallel_pressure.py measures them).
+* Coarse correction (``coarse_cells`` > 0, the default; :mod:`.coarse`): block Jacobi
+  B couples the slabs only through CG, so its iterations grow with the ranks.  A global
+  coarse space (aggregates of the global multigrid hierarchy, at most ``coarse_cells``
+  of them, the Galerkin A_c = Pᵀ A P solved densely, the same bits on every rank, Q =
+  P A_c⁻¹ Pᵀ) is combined with B in the balancing form (Mandel 1993, Balancing domain
+  decomposition, Commun. Numer. Meth. Engng 9, 233; Tang, Nabben, Vuik & Erlangga 2009,
+  J. Sci. Comput. 39, 340, "BNN"):
+
+      M⁻¹ = Q + (I - Q A) B (I - A Q),
+
+  applied as coarse, smooth, coarse (z₁ = Q r; z₂ = z₁ + B (r - A z₁); z = z₂ + Q (r - A
+  z₂); (I - Q A) Q = 0 makes it the form above).  Symmetric, and positive definite
+  where B is (on the range of A for a singular A), for any starting guess, so PCG stays
+  valid as it is; it takes the coarse space's error out of every iteration, the
+  additive B + Q only adds it.  Cost per iteration over block Jacobi: two operator
+  applications (halo exchanges) and two coarse solves (an allgather of n_c floats and
+  a dense n_c² product each); A_c is probed once per :meth:`update_coefficients` (27
+  operator applications).  The deflated A-DEF2 form would save one operator
+  application but is not symmetric for every starting guess.
 * Singular (all-Neumann) systems: the right-hand side and each preconditioned residual
-  are projected onto zero mean over all ranks' active cells (the sum in rank order).
+  are projected onto zero mean over all ranks' active cells (the sum in rank order);
+  the coarse solve uses A_c's pseudo-inverse (:func:`.coarse.coarse_inverse`).
 
 The CG loop, the stop rule and the returns are PressureSolver.solve's own (this class is
 one, on the slab sub-grid, whose dot products and operator are the ranks'); a caller
@@ -29,8 +49,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..cfd.pressure import PressureSettings, PressureSolver
+from ..cfd.errors import CFDInputError
+from ..cfd.pressure import PressureSettings, PressureSolver, axpby_mask
 from .cells import CellHalo, CellSlabs
+from .coarse import COARSE_CELLS, CoarseSpace
 from .gas import rank_ordered_sum
 
 
@@ -46,7 +68,7 @@ def owned_active(slabs: CellSlabs, rank: int, active) -> np.ndarray:
 
 class DistributedPressureSolver(PressureSolver):
     """PCG over the ranks of ``comm`` (slab ``comm.Get_rank()`` of ``slabs``), block
-    Jacobi preconditioned (module docstring).
+    Jacobi preconditioned with a global coarse correction (module docstring).
 
     ``active`` (host, the slab's padded layout, int8/bool) marks the unknowns of the
     slab (its cut-axis padding is ignored, :func:`owned_active`: those cells are the
@@ -55,19 +77,66 @@ class DistributedPressureSolver(PressureSolver):
     them); ``singular``: the global system has no Dirichlet face.  Vectors passed to
     :meth:`solve` and :meth:`apply_operator` are slab arrays; the solution's padding
     along the cut axis is filled with the neighbours' values on return.
+    ``coarse_cells``: the most aggregates of the coarse correction (:mod:`.coarse`);
+    0: block Jacobi alone.
     """
 
     def __init__(self, slabs: CellSlabs, comm, active: np.ndarray, backend,
-                 settings: PressureSettings, conductance, singular: bool):
+                 settings: PressureSettings, conductance, singular: bool,
+                 coarse_cells: int = COARSE_CELLS):
         rank = comm.Get_rank()
-        super().__init__(slabs.subgrid(rank), owned_active(slabs, rank, active), backend,
-                         settings, conductance, singular)
+        own = owned_active(slabs, rank, active)
+        super().__init__(slabs.subgrid(rank), own, backend, settings, conductance, singular)
         self.slabs = slabs
         self.comm = comm
         self.rank = rank
         self.halo = CellHalo(slabs, rank, comm, backend)
         #: active cells of all ranks (the singular projection's mean)
         self.n_active = int(sum(comm.allgather(self.n_active)))
+        if int(coarse_cells) < 0:
+            raise CFDInputError("pressure.coarse_cells", coarse_cells,
+                                ">= 0 (0: block Jacobi without a coarse correction)")
+        #: the coarse space (None: block Jacobi alone)
+        self.coarse = (CoarseSpace(slabs, comm, own, backend, int(coarse_cells), singular)
+                       if int(coarse_cells) > 0 else None)
+        xp = backend.xp
+        self._w = xp.zeros(self.grid.n_padded) if self.coarse else None
+        self._t = xp.zeros(self.grid.n_padded) if self.coarse else None
+
+    def update_coefficients(self) -> None:
+        """The V-cycles' coarse conductances and the coarse operator (collective)."""
+        super().update_coefficients()
+        if self.coarse is not None:
+            self.coarse.assemble(self.apply_operator, self.grid.n_padded)
+
+    def _residual_of(self, x, out) -> None:
+        """out = r - A x (r the CG residual; fills x's halo)."""
+        self.apply_operator(x, out)
+        axpby_mask(self.backend, out.size, y=out, a=1.0, x=self.r, b=-1.0, mask=self.mask,
+                   c=0.0)
+
+    def _precondition(self) -> None:
+        """z = M⁻¹ r: block Jacobi B, with the coarse correction the balancing form
+        (module docstring) as coarse, smooth, coarse."""
+        if self.coarse is None:
+            super()._precondition()
+            return
+        xp = self.backend.xp
+        w, t, z = self._w, self._t, self.z
+        w.fill(0.0)
+        self.coarse.add_solve(self.r, w)               # w = Q r
+        self._residual_of(w, t)                        # t = r - A w
+        if self.settings.preconditioner == "none":
+            xp.copyto(z, t)
+        else:
+            fine = self.levels[0]
+            fine.b = t
+            z.fill(0.0)
+            self._vcycle(0)                            # z = B t
+            fine.b = self.r
+        axpby_mask(self.backend, z.size, y=z, a=1.0, x=w, b=1.0, mask=self.mask, c=0.0)
+        self._residual_of(z, t)                        # t = r - A z
+        self.coarse.add_solve(t, z)                    # z += Q t
 
     def _dot(self, a, b) -> float:
         """a·b over all ranks' owned cells, added in rank order (the same bits on every
