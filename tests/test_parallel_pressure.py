@@ -26,7 +26,7 @@ from granulab.cfd import (CFDInputError, GasModel, GasSolver, InletZone, Outlet,
                           PressureSettings, PressureSolver, StaggeredGrid)
 from granulab.cfd.stencil import FLUID
 from granulab.parallel.cells import CellSlabs, bounds_from_cuts, even_bounds
-from granulab.parallel.coarse import COARSE_CELLS, coarse_blocks
+from granulab.parallel.coarse import COARSE_CELLS, coarse_blocks, coarse_inverse, colour_moduli
 from granulab.parallel.pressure import owned_active
 
 BE = Backend("cpu", np, 1)
@@ -341,6 +341,32 @@ def test_slab_bounds_and_their_errors():
     with pytest.raises(CFDInputError, match="periodic cut axis is not supported"):
         CellSlabs.even(periodic, 0, 2)
     assert CellSlabs.even(periodic, 0, 1).subgrid(0) == periodic
+
+
+def test_coarse_blocks_moduli_and_inverse():
+    """The coarse space's pieces without MPI: the first multigrid level with at most
+    coarse_cells cells (the bed's 7 x 4 x 23 -> 4 x 2 x 12 of 2 x 2 x 2 blocks; 12
+    cells -> 2 x 1 x 6), a periodic axis's colour modulus (its count where 3 does not
+    divide it), a bad bound refused; the singular coarse inverse is the pseudo-inverse
+    (A_c X A_c = A_c, X 1 = 0) and symmetric to the bit."""
+    grid = StaggeredGrid.from_bounds([0, 0, 0], [0.07, 0.04, 0.23], (7, 4, 23))
+    assert coarse_blocks(grid, 512) == ((2, 2, 2), (4, 2, 12))
+    assert coarse_blocks(grid, 16) == ((4, 4, 4), (2, 1, 6))
+    assert colour_moduli((4, 2, 12), (True, False, False)) == (4, 2, 3)
+    assert colour_moduli((6, 5, 1), (True, False, False)) == (3, 3, 1)
+    with pytest.raises(CFDInputError, match=r"pressure\.coarse_cells"):
+        coarse_blocks(grid, 0)
+    # a chain of 5 cells with Neumann ends: singular, null space the constant
+    g = np.array([1.0, 2.0, 0.5, 3.0])
+    L = np.zeros((5, 5))
+    for i, c in enumerate(g):
+        L[np.ix_([i, i + 1], [i, i + 1])] += c * np.array([[1, -1], [-1, 1]])
+    X = coarse_inverse(L, singular=True)
+    assert np.array_equal(X, X.T)
+    assert np.allclose(L @ X @ L, L, atol=1e-13) and np.allclose(X @ np.ones(5), 0, atol=1e-13)
+    assert np.allclose(coarse_inverse(L + np.diag([1.0, 0, 0, 0, 0]), False) @
+                       (L + np.diag([1.0, 0, 0, 0, 0])), np.eye(5), atol=1e-12)
+    assert coarse_inverse(L, singular=False) is None
 
 
 def test_subgrids_scatter_and_gather():

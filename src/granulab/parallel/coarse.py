@@ -35,6 +35,10 @@ from .gas import rank_ordered_sum
 
 #: default bound on the coarse cells (aggregates) of the distributed solve
 COARSE_CELLS = 512
+#: smallest Cholesky pivot² accepted, relative to the largest diagonal entry: every
+#: pivot² is at least λ_min, so this refuses a coarse operator with κ above ~1e12 (the
+#: bed of tests/test_parallel_pressure.py: κ(A) 6.6e3)
+PIVOT_FLOOR = 1e-12
 
 
 def coarse_blocks(grid: StaggeredGrid, max_cells: int) -> tuple[tuple[int, ...], tuple[int, ...]]:
@@ -75,14 +79,19 @@ def slab_aggregates(slabs: CellSlabs, rank: int, own: np.ndarray, blocks, shape)
 def coarse_inverse(Ac: np.ndarray, singular: bool) -> np.ndarray | None:
     """The dense (pseudo-)inverse of the symmetric coarse operator ``Ac`` (n_c, n_c)
     (module docstring), exactly symmetric; None where the Cholesky factorisation fails
+    or leaves a pivot² below :data:`PIVOT_FLOOR` times the largest diagonal entry
     (``Ac`` not positive definite, less its constant null space if ``singular``)."""
     n = Ac.shape[0]
     A = 0.5 * (Ac + Ac.T)
     shift = float(np.trace(A)) / (n * n) if singular else 0.0
     try:
-        inv = scipy.linalg.cho_solve(scipy.linalg.cho_factor(A + shift), np.eye(n))
+        factor = scipy.linalg.cho_factor(A + shift)
     except np.linalg.LinAlgError:
         return None
+    # a singular A can pass the factorisation on round-off: a pivot² at round-off level
+    if float(np.min(np.abs(np.diag(factor[0])))) ** 2 <= PIVOT_FLOOR * float(np.max(np.diag(A))):
+        return None
+    inv = scipy.linalg.cho_solve(factor, np.eye(n))
     if singular:
         inv -= 1.0 / (shift * n * n)
     return 0.5 * (inv + inv.T)
