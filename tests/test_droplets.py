@@ -131,15 +131,15 @@ def test_trilinear_cell_centred_is_exact_for_a_linear_field():
 def test_wall_segment_entry_plane_and_thin_disk():
     walls = WallSet([Wall("floor", Plane([0, 0, 0], [0, 0, 1]), 0),
                      Wall("plate", Disk([0, 0, 0.5], [0, 0, 1], 0.2), 0)])
-    r = 0.01
+    r = 0.01  # (float coordinates throughout: one compiled signature, not two)
     # plane: first touch where z = r on z = 0.3 -> -0.1: s = (0.3 - 0.01)/0.4
-    s = wall_segment_entry(walls.type[0], walls.params, 0, 0, 0, 0.3, 0, 0, -0.1, r)
+    s = wall_segment_entry(walls.type[0], walls.params, 0, 0.0, 0.0, 0.3, 0.0, 0.0, -0.1, r)
     assert s == pytest.approx(0.29 / 0.4, abs=1e-11)  # bisection to 2^-40 of the segment
     # thin disk crossed within one segment (both ends 0.2 m away from it): touch at
     # z = 0.5 + r on z = 0.7 -> 0.3, s = (0.7 - 0.51)/0.4; outside the disk: no hit
-    s = wall_segment_entry(walls.type[1], walls.params, 1, 0.05, 0, 0.7, 0.05, 0, 0.3, r)
+    s = wall_segment_entry(walls.type[1], walls.params, 1, 0.05, 0.0, 0.7, 0.05, 0.0, 0.3, r)
     assert s == pytest.approx(0.19 / 0.4, abs=1e-11)
-    assert wall_segment_entry(walls.type[1], walls.params, 1, 0.3, 0, 0.7, 0.3, 0, 0.3, r) == NO_HIT
+    assert wall_segment_entry(walls.type[1], walls.params, 1, 0.3, 0.0, 0.7, 0.3, 0.0, 0.3, r) == NO_HIT
 
 
 def test_wetted_fraction_composes():
