@@ -7,9 +7,9 @@ from cudasim_setup import run_on_backends
 
 # one numba thread per test process (the CPU backend's default, backend/device.py
 # default_threads): the pytest-xdist workers take one core each, so a second thread
-# only oversubscribes the machine, and the kernels' parallel (prange) wrappers, whose
-# first compile costs 4-7x the serial one's, are compiled only by the tests that ask for
-# them (tests/test_launcher.py, tests/test_gas_kernels_layout.py).  Subprocesses
+# only oversubscribes the machine (a parallel region waits for a descheduled thread),
+# and the kernels' parallel (prange) wrappers are compiled only by the tests that ask
+# for threads (tests/test_launcher.py, tests/test_gas_kernels_layout.py).  Subprocesses
 # (CUDA-simulator parity, CLI runs, MPI ranks) inherit it.
 os.environ.setdefault("GRANULAB_THREADS", "1")
 # model constants are baked into the CPU kernels only by tests/test_kernel_constants.py

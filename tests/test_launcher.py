@@ -154,15 +154,22 @@ def test_granulab_threads_sets_the_default_thread_count(monkeypatch):
 
 
 def test_an_unusable_device_is_a_bad_input_error_and_writes_nothing(tmp_path):
-    # no GPU in CI: --device cuda must be exit 2 with the reason, no traceback, no results
+    # exit 2 with the reason, no traceback, no results: 'cudasim' without
+    # NUMBA_ENABLE_CUDASIM=1 is unusable on every machine; 'cuda' on one without a GPU (CI)
+    import os
     import subprocess
     import sys
 
-    out = tmp_path / "res"
-    p = subprocess.run([sys.executable, "-c", "from granulab.cli import main; main()", "run",
-                        "--device", "cuda", "--out", str(out)], capture_output=True, text=True)
-    if p.returncode == 0:  # pragma: no cover - a machine with a GPU
-        pytest.skip("this machine has a usable CUDA GPU")
-    assert p.returncode == 2, p.stdout + p.stderr
-    assert "no CUDA GPU" in p.stdout + p.stderr and "Traceback" not in p.stdout + p.stderr
-    assert not out.exists()
+    from granulab.backend import cuda_available
+
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_ENABLE_CUDASIM"}
+    for device, reason in [("cudasim", "NUMBA_ENABLE_CUDASIM=1")] + \
+            ([] if cuda_available() else [("cuda", "no CUDA GPU")]):
+        out = tmp_path / device
+        p = subprocess.run([sys.executable, "-c", "from granulab.cli import main; main()", "run",
+                            "--device", device, "--out", str(out)], capture_output=True, text=True,
+                           env=env)
+        text = p.stdout + p.stderr
+        assert p.returncode == 2, (device, text)
+        assert reason in text and "Traceback" not in text, (device, text)
+        assert not out.exists(), device

@@ -123,7 +123,7 @@ def weibull_fit(samples) -> WeibullFit:
         lo, hi = hi, 4.0 * hi
         if hi > 1e6:
             raise AnalysisInputError("weibull_fit: no shape parameter below 1e6 fits the samples")
-    from scipy import optimize, stats  # lazily: scipy.stats costs ~1 s of every start
+    from scipy import optimize, stats  # here, not at import: ~0.3 s CPU of every start
 
     b = optimize.brentq(_weibull_shape_equation, lo, hi, args=(x, log_x), xtol=1e-14, rtol=1e-13)
     a = x_max * float(np.mean(np.exp(b * log_x))) ** (1.0 / b)
