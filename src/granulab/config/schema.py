@@ -368,6 +368,10 @@ class ParallelSettings(Strict):
         "(checked at every neighbour rebuild) [-]")
     check: bool = Field(False, description="assert the exact totals of particles, mass and liquid at every "
                         "rebuild (an allgather of the owned arrays: for debugging)")
+    gas: Literal["replicated", "slabs"] = Field(
+        "replicated", description="the gas cells: \"replicated\" (every rank steps the whole gas grid) or "
+        "\"slabs\" (each rank steps its slab of cells, the particle slabs' cuts moved to the cell edges; "
+        "not yet with [thermal] or the droplet spray)")
 
 
 class Case(Strict):

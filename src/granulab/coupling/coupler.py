@@ -75,23 +75,14 @@ class CFDDEMCoupler:
     """Couples a :class:`~granulab.cfd.GasSolver` and a :class:`~granulab.dem.solver.DEMSolver`."""
 
     def __init__(self, gas, dem, state, settings: CouplingSettings, dt_dem: float):
-        self.gas = gas
         self.dem = dem
         self.state = state
         self.settings = settings
         self.dt = float(dt_dem)
         be = gas.backend
         self.be = be
-        xp = be.xp
-        g = gas.grid
         self.drag_id = drag_model_id(settings.drag)
-        self.vf = VoidFraction(be, settings.void_fraction, g.origin, g.spacing, g.shape,
-                               eps_min=settings.eps_min)
-        self.fields = CellGasFields(g, gas.flags, be)
-        phi = np.asarray(gas.model.open_fraction, dtype=float).ravel()
-        self.open_volume = xp.asarray(phi * g.cell_volume)            # (ncell,) [m^3]
-        self._inv_open = xp.asarray(np.where(phi > 0.0, 1.0 / np.maximum(phi * g.cell_volume, 1e-300), 0.0))
-        self._open = xp.asarray(phi > 0.0)
+        self.bind_gas(gas, gas.model.open_fraction)
         self.rho_g = float(gas.model.gas.density)
         self.mu_g = float(gas.model.gas.viscosity)
         self._rho_gravity = tuple(self.rho_g * float(v) for v in gas.model.gravity)
@@ -107,6 +98,26 @@ class CFDDEMCoupler:
         self.mean_diameter_now = self._state_mean_diameter
         self._cell_fields = None  # (gas step, cell velocity, cell pressure gradient)
         dem.coupled = 1
+
+    def bind_gas(self, gas, open_fraction) -> None:
+        """Couple to ``gas`` (a GasSolver) whose grid's cells have the geometric open
+        fraction ``open_fraction`` (its grid's shape; the case's, before ``solid_below``):
+        the void-fraction pieces, cell fields and open volumes of its grid (a new gas
+        grid of the same run, e.g. the slab of an MPI rank: parallel/slabcoupling.py)."""
+        xp, g = self.be.xp, gas.grid
+        self.gas = gas
+        self.vf = self.make_void_fraction(g)
+        self.fields = CellGasFields(g, gas.flags, self.be)
+        phi = np.asarray(open_fraction, dtype=float).ravel()
+        self.open_volume = xp.asarray(phi * g.cell_volume)            # (ncell,) [m^3]
+        self._inv_open = xp.asarray(np.where(phi > 0.0, 1.0 / np.maximum(phi * g.cell_volume, 1e-300), 0.0))
+        self._open = xp.asarray(phi > 0.0)
+        self._cell_fields = None
+
+    def make_void_fraction(self, g) -> VoidFraction:
+        """The :class:`VoidFraction` of grid ``g`` with the coupling's model and clip."""
+        s = self.settings
+        return VoidFraction(self.be, s.void_fraction, g.origin, g.spacing, g.shape, eps_min=s.eps_min)
 
     def _state_mean_diameter(self, exact: bool) -> float | None:
         st = self.state

@@ -64,3 +64,30 @@ def imbalance(counts) -> float:
     counts = np.asarray(counts, dtype=np.float64)
     mean = counts.mean() if counts.size else 0.0
     return float(counts.max() / mean - 1.0) if mean > 0 else 0.0
+
+
+def cell_edge_cuts(coord: np.ndarray, n_ranks: int, origin: float, h: float, n_cells: int,
+                   min_cells: int) -> np.ndarray:
+    """(n_ranks + 1,) slab bounds [m] on the edges of a gas grid's cells: the count
+    quantiles of :func:`quantile_cuts` moved to the nearest cell edge, then apart so that
+    every slab has at least ``min_cells`` cells (the gas slabs of the particle slabs, when
+    the gas cells are split too: :mod:`.slabcoupling`).  The outer bounds are -inf, +inf.
+
+    coord: (N,) positions along the cut axis [m]; origin [m], h [m], n_cells: the grid's
+    lower corner, spacing and cell count along that axis.  ValueError when ``n_cells <
+    n_ranks * min_cells``."""
+    if n_cells < n_ranks * min_cells:
+        raise ValueError(f"{n_cells} gas cells along the cut axis cannot hold {n_ranks} slabs "
+                         f"of >= {min_cells} cells")
+    q = quantile_cuts(coord, n_ranks)[1:-1]
+    k = np.rint((q - origin) / h)
+    k = np.nan_to_num(k, posinf=n_cells, neginf=0).astype(np.int64)
+    k = np.clip(k, 0, n_cells)
+    for r in range(k.size):  # at least min_cells above the previous edge ...
+        k[r] = max(k[r], (k[r - 1] if r else 0) + min_cells)
+    for r in range(k.size - 1, -1, -1):  # ... and below the next one
+        k[r] = min(k[r], (k[r + 1] if r + 1 < k.size else n_cells) - min_cells)
+    cuts = np.empty(n_ranks + 1)
+    cuts[0], cuts[-1] = -np.inf, np.inf
+    cuts[1:-1] = origin + k * h
+    return cuts

@@ -185,6 +185,17 @@ class DecomposedDEMSolver(DEMSolver):
         self.halo_fields: tuple[str, ...] = ()
         #: the wet contacts' per-step work around the force pass (:mod:`.wet`), or None
         self.wet_ranks = None
+        #: (all ranks' owned coordinates along the axis (N,)) -> the slab cuts
+        #: (size + 1,) [m]: the count quantiles, or (the gas cells split too,
+        #: :mod:`.slabcoupling`) the quantiles moved to the gas cells' edges
+        self.place_cuts = lambda coord: quantile_cuts(coord, self.size)
+        #: :meth:`localize` places the particles in slabs at once (cuts from
+        #: :attr:`place_cuts` of the full state's coordinates) instead of even blocks of
+        #: ids: every owned particle is then in its slab before the first rebuild (the
+        #: gas cells split too need the particles' deposits in their own slab)
+        self.localize_by_slab = False
+        #: called with the new cuts (collectively, every rank) whenever they change
+        self.on_cuts = None
 
     # ------------------------------------------------------------------ setup
     def localize(self, full: ParticleState, into: ParticleState | None = None) -> ParticleState:
@@ -203,9 +214,14 @@ class DecomposedDEMSolver(DEMSolver):
         host = full.to_host()
         names = full.particle_array_names()
         n = full.n
-        lo, hi = (n * self.rank) // self.size, (n * (self.rank + 1)) // self.size
-        block = np.zeros(n, dtype=bool)
-        block[lo:hi] = True
+        cuts = None
+        if self.localize_by_slab:
+            cuts = self.place_cuts(host["x"][:, self.axis])
+            block = owner_rank(host["x"][:, self.axis], cuts) == self.rank
+        else:
+            lo, hi = (n * self.rank) // self.size, (n * (self.rank + 1)) // self.size
+            block = np.zeros(n, dtype=bool)
+            block[lo:hi] = True
         rows = take({k: host[k] for k in names}, block)
         self.lb_col = full.contacts.lb_col
         self._pending = pair_records(host["nl_start"], host["nl_j"], host["nl_hist"],
@@ -221,14 +237,21 @@ class DecomposedDEMSolver(DEMSolver):
         else:
             local = into
             rebuilds = into.contacts.rebuilds
-        self.cuts = None
+        self._set_cuts(cuts)
         self._send, self._recv = {}, {}
         self._load(local, rows, empty_records(full.H), full.time, full.step_count)
         local.contacts.rebuilds = rebuilds
-        self.n_own = hi - lo
+        self.n_own = int(np.count_nonzero(block))
         order = np.argsort(host["pid"], kind="stable")
         self._ref = (n, host["pid"][order], host["mass"][order], host["liquid"][order])
         return local
+
+    def _set_cuts(self, cuts) -> None:
+        """New slab cuts (None: not placed yet), :attr:`on_cuts` told when they change."""
+        changed = (cuts is not None and (self.cuts is None or not np.array_equal(cuts, self.cuts)))
+        self.cuts = cuts
+        if changed and self.on_cuts is not None:
+            self.on_cuts(cuts)
 
     def _load(self, state: ParticleState, rows: Rows, rec: dict, time: float, step: int) -> None:
         start, j, hist, touch = records_to_csr(rec, rows["pid"], self.lb_col)
@@ -373,7 +396,7 @@ class DecomposedDEMSolver(DEMSolver):
             counts = np.sum(comm.allgather(np.bincount(owner_rank(coord, self.cuts), minlength=size)), axis=0)
             rebalance = imbalance(counts) > self.rebalance
         if rebalance:
-            self.cuts = quantile_cuts(np.concatenate(comm.allgather(coord)), size)
+            self._set_cuts(self.place_cuts(np.concatenate(comm.allgather(coord))))
             self.rebalances += 1
         cuts = self.cuts
         # 3. migration of the owned rows and of the pair records

@@ -42,12 +42,14 @@ from pathlib import Path
 
 import numpy as np
 
+from ..config import Case, load_case
 from ..io import atomic_write_text
 from ..simulation import RunSummary, Simulation
 from .decomposition import AXES
 from .domain import DecomposedDEMSolver, records_to_csr
 from .flow import FlowRanks
 from .gas import OwnedVoidFraction
+from .slabcoupling import SlabCoupler
 from .spray import SprayRanks
 from .thermal import ThermalRanks
 from .wet import WetRanks
@@ -70,6 +72,9 @@ class ParallelSimulation(Simulation):
         self.comm = comm
         self.rank = comm.Get_rank()
         self._stop_flag = False
+        if not isinstance(case, Case):
+            case = load_case(case)
+        self._check_slab_gas(case)
         super().__init__(case, out_dir=out_dir, device=device, resume=resume)
         spray = self.subsystem("spray")
         par = self.case.parallel or ParallelSettings()
@@ -82,11 +87,20 @@ class ParallelSimulation(Simulation):
         solver.coupled = self.dem.solver.coupled
         wet = self.subsystem("wet")
         self._wet = WetRanks(wet, comm, solver, self.dem.solver) if wet is not None else None
-        self.local = solver.localize(self.mirror)
+        #: the coupling on the gas slabs ([parallel] gas = "slabs"), else None
+        self._slab = None
+        if self.coupler is not None and par.gas == "slabs":
+            self._slab = SlabCoupler(self.coupler, solver, comm)  # the cuts: cell edges
+        self.local = solver.localize(self.mirror)  # slabs: the gas slabs built here
         self.dem.solver = self.solver = solver
         self.dem.state = self.local
         self.dem.advance = self._advance
-        if self.coupler is not None:
+        if self._slab is not None:
+            c = self.coupler = self._slab
+            c.state = self.local
+            c.mean_diameter_now = lambda exact: solver.mean_diameter(self.local, exact)  # all ranks
+            self.subsystem("coupling").coupler = c
+        elif self.coupler is not None:
             c = self.coupler
             c.dem, c.state = solver, self.local
             c.mean_diameter_now = lambda exact: solver.mean_diameter(self.local, exact)  # all ranks
@@ -96,7 +110,8 @@ class ParallelSimulation(Simulation):
         thermal = self.subsystem("thermal")
         self._thermal = None
         if thermal is not None:
-            self._thermal = ThermalRanks(thermal, comm, solver, self.local, lambda: solver.n_own)
+            self._thermal = ThermalRanks(thermal, comm, solver, self.local, lambda: solver.n_own,
+                                         slab=self._slab)
             thermal.at_end = self._thermal_end
             start = thermal.at_start
 
@@ -113,6 +128,19 @@ class ParallelSimulation(Simulation):
         probes = self.subsystem("probes")
         if probes is not None and probes.every:
             probes.after_dem_step = self._sample_probes
+
+    @staticmethod
+    def _check_slab_gas(case) -> None:
+        """``[parallel] gas = "slabs"``: refuse what does not run on the gas slabs yet
+        (before anything is built)."""
+        from ..errors import invalid_key
+
+        if case.parallel is None or case.parallel.gas != "slabs":
+            return
+        if case.spray is not None and case.spray.model == "droplets":
+            raise invalid_key(case.source, "parallel.gas",
+                              "\"slabs\" does not support the droplet spray (spray.model = "
+                              "\"droplets\") yet; allowed here: \"replicated\"", "slabs")
 
     def _sample_probes(self, step: int, time: float) -> None:
         """The probes sample the gathered state on rank 0 (a gather every sample step)."""
@@ -195,13 +223,15 @@ class ParallelSimulation(Simulation):
 
     @contextlib.contextmanager
     def _on_mirror(self):
-        """The subsystems see the gathered state while rank 0 writes."""
+        """The subsystems see the gathered state while rank 0 writes (and the full gas
+        and coupler, with the gas cells split: synced before, :meth:`_sync_gas`)."""
         self.dem.state = self.mirror
         for ranks in (self._spray, self._thermal):
             if ranks is not None:
                 ranks.on_mirror(True)
         try:
-            yield
+            with self._on_full_coupler():
+                yield
         finally:
             self.dem.state = self.local
             for ranks in (self._spray, self._thermal):
@@ -214,6 +244,9 @@ class ParallelSimulation(Simulation):
         that the ledgers' end check reads the balances the bookings belong to."""
         self._thermal.flush()
         self.sync_mirror(everywhere=True)
+        if self._slab is not None:  # the ledgers read the full gas from now on
+            self._sync_gas()
+            self._thermal.full_gas(True)
 
     def _drain_spray(self) -> None:
         """Collective: the spray-zone passes of all ranks to rank 0's results.h5 before a
@@ -226,9 +259,18 @@ class ParallelSimulation(Simulation):
             self._thermal.flush()  # the stats row's booking of new spray, on every rank
         self._drain_spray()
         self.sync_mirror()
+        self._sync_gas()
         if self.rank == 0:
             with self._on_mirror():
                 super()._write_output()
+
+    def _sync_gas(self) -> None:
+        """Collective, with the gas cells split: the full gas and coupler (rank 0's
+        output) take the slabs' state."""
+        if self._slab is not None:
+            self._slab.sync_full()
+            if self._thermal is not None:
+                self._thermal.sync_full()
 
     def checkpoint(self) -> Path | None:
         """Collective: rank 0 writes the gathered state as an ordinary checkpoint (its
@@ -239,6 +281,7 @@ class ParallelSimulation(Simulation):
         machine), whichever checkpoint it resumes from."""
         self._drain_spray()
         self.sync_mirror(everywhere=True)
+        self._sync_gas()
         path = None
         if self.rank == 0:
             with self._on_mirror():
@@ -260,10 +303,31 @@ class ParallelSimulation(Simulation):
         run (rows re-sorted, a valid full contact list) or of a run on another number of
         ranks resumes the same way."""
         ck = self.comm.bcast(ck, root=0)
-        super()._restore(ck)
+        with self._on_full_coupler():
+            super()._restore(ck)
         self._mirror_pid = self.backend.to_host(self.mirror.pid).copy()
         self._mirror_rows = np.argsort(self._mirror_pid, kind="stable")
         self._relocalize()
+        if self._slab is not None:
+            self._slab.load_from_full()
+            if self._thermal is not None:
+                self._thermal.load_from_full()
+
+    @contextlib.contextmanager
+    def _on_full_coupler(self):
+        """The coupling subsystem holds the full coupler (a restore loads it)."""
+        sub, th = self.subsystem("coupling"), self._thermal
+        if self._slab is not None:
+            sub.coupler = self._slab.full
+            if th is not None:
+                th.full_gas(True)
+        try:
+            yield
+        finally:
+            if self._slab is not None:
+                sub.coupler = self._slab
+                if th is not None:
+                    th.full_gas(False)
 
     def write_report(self) -> Path | None:
         return super().write_report() if self.rank == 0 else None
@@ -290,7 +354,10 @@ class ParallelSimulation(Simulation):
                 "ghost_cutoff": s.cutoff, "rebalance_threshold": s.rebalance,
                 "rebalances": s.rebalances, "rebuilds": self.local.contacts.rebuilds,
                 "inserted": inserted, "removed": removed,
-                "gas": "replicated" if self.coupler is not None else "none",
+                "gas": ("none" if self.coupler is None else
+                        "slabs" if self._slab is not None else "replicated"),
+                "gas_bounds": list(self._slab.slabs.bounds) if self._slab is not None else None,
+                "gas_reslabs": self._slab.reslabs if self._slab is not None else 0,
                 "per_rank": ranks}
 
     def run(self, until=None, progress=None) -> RunSummary:

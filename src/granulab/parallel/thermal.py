@@ -24,6 +24,15 @@ with it to round-off (tests/test_parallel_thermal.py).
 
 The stats row's flush of newly sprayed suspension (``update(0.0)``) runs collectively on
 the local states before each gather (:meth:`ThermalRanks.flush`), not on rank 0's mirror.
+
+With the gas cells split (``[parallel] gas = "slabs"``, :mod:`.slabcoupling`) the
+stepping sees the rank's slab gas: the particles read the slab's temperature and
+humidity, their sources go into a pending account on the slab's widened cells (folded
+into their owners' cells with the coupling's pieces, the overlap then equal to the
+owner's), the slab gas tracks its boundary flows (summed over the ranks).  The output and
+the checkpoint see the full gas, its pending account gathered from the slabs and its
+boundary flows copied (:meth:`ThermalRanks.sync_full`); a restore goes the other way
+(:meth:`ThermalRanks.load_from_full`), and so does a move of the slabs.
 """
 from __future__ import annotations
 
@@ -37,7 +46,7 @@ from .gas import rank_ordered_sum
 class ThermalRanks:
     """Wires a :class:`~granulab.subsystems.thermal.ThermalSubsystem` to the ranks."""
 
-    def __init__(self, thermal, comm, solver, local, n_owned: Callable[[], int]):
+    def __init__(self, thermal, comm, solver, local, n_owned: Callable[[], int], slab=None):
         self.th = thermal
         self.comm = comm
         self.solver = solver
@@ -48,7 +57,81 @@ class ThermalRanks:
         thermal.over_ranks_max = self.max
         thermal.refresh_ghosts = self.refresh
         solver.mass_changes = bool(thermal.props["growth"])
+        #: the gas slabs' coupler (:mod:`.slabcoupling`), else None; the full gas pieces
+        #: (gas, coupler, pending account, fluid cells) and this rank's slab ones
+        self.slab = slab
+        self._full = self._slab_pieces = None
+        if slab is not None and thermal.gas is not None:
+            self._full = (thermal.gas, thermal.coupler, thermal.bank, thermal._fluid)
+            slab.listeners.append(self._moved)
+            self._moved(None, slab.gas)
         self.on_mirror(False)
+
+    # ---------------------------------------------------------------- gas slabs
+    def _slab_columns(self, gas, cols, to_slab: bool):
+        """(ncell, k) columns of interior cell values: global -> ``gas``'s slab
+        (``to_slab``) or the slab's -> global (collective)."""
+        xp = self.th.be.xp
+        src_grid = gas.global_grid if to_slab else gas.grid
+        dst_grid = gas.grid if to_slab else gas.global_grid
+        out = xp.zeros((int(np.prod(dst_grid.shape)), cols.shape[1]))
+        for j in range(cols.shape[1]):
+            buf = xp.zeros(src_grid.n_padded)
+            src_grid.interior(buf)[...] = cols[:, j].reshape(src_grid.shape)
+            moved = gas.scatter(buf) if to_slab else gas.gather(buf)
+            out[:, j] = dst_grid.interior(xp.asarray(moved)).reshape(-1)
+        return out
+
+    def _moved(self, old, new) -> None:
+        """Collective: the gas moved from the slab gas ``old`` (None: from the full gas)
+        to ``new``: the pending account scattered to the new layout, the new slab's fluid
+        cells, its boundary flows tracked from the old totals."""
+        from ..cfd.stencil import FLUID
+
+        th, xp = self.th, self.th.be.xp
+        full_gas, _, full_bank, _ = self._full
+        bank = full_bank if old is None else self._slab_columns(old, self._slab_pieces[1], False)
+        g = new.grid
+        fluid = th.be.to_host(new.flags).reshape(g.padded_shape)[1:-1, 1:-1, 1:-1] == FLUID
+        src = full_gas if old is None else old
+        new.track_scalar_flows(src.scalar_flow_ref["temperature"])
+        for k, v in src.scalar_flows.items():
+            new.scalar_flows[k][:] = v
+        self._slab_pieces = (new, self._slab_columns(new, bank, True),
+                             xp.asarray(fluid.ravel().astype(float)))
+        if th.gas is not full_gas:  # stepping: on the new slab from now on
+            self.full_gas(False)
+
+    def sync_full(self) -> None:
+        """Collective: the full gas's pending account gathered from the slabs, its boundary
+        flows the slab gas's (what the output and the checkpoint read)."""
+        if self._full is None:
+            return
+        full_gas, _, full_bank, _ = self._full
+        gas, bank, _ = self._slab_pieces
+        full_bank[...] = self._slab_columns(gas, bank, False)
+        for k, v in gas.scalar_flows.items():
+            full_gas.scalar_flows[k][:] = v
+
+    def load_from_full(self) -> None:
+        """Collective (after a restore into the full pieces): the slab's pending account
+        and boundary flows from them."""
+        if self._full is not None:
+            self._moved(None, self._slab_pieces[0])
+            self.on_mirror(False)
+
+    def full_gas(self, yes: bool) -> None:
+        """The thermal subsystem on the full gas pieces (``yes``: output, checkpoint,
+        restore) or on this rank's slab (stepping)."""
+        if self._full is None:
+            return
+        th = self.th
+        if yes:
+            th.gas, th.coupler, th.bank, th._fluid = self._full
+        else:
+            th.gas, th.bank, th._fluid = self._slab_pieces
+            th.coupler = self.slab
+        th.ncell = int(th.bank.shape[0])
 
     def sum(self, values: np.ndarray) -> np.ndarray:
         """Collective: sum over the ranks, the same bits on every rank."""
@@ -68,6 +151,7 @@ class ThermalRanks:
         self.th.state = self.mirror if yes else self.local
         self.th.rows = None if yes else self.n_owned
         self.th.skip_flush = yes
+        self.full_gas(yes)
 
     def flush(self) -> None:
         """Collective: book the suspension sprayed since the last thermal update on every
