@@ -23,15 +23,24 @@ def _host(a) -> np.ndarray:
     return np.asarray(a.get() if hasattr(a, "get") else a, dtype=np.float64)
 
 
-def gmres(matvec: Callable, b, xp, atol: float, restart: int, max_products: int):
+def gmres(matvec: Callable, b, xp, atol: float, restart: int, max_products: int,
+          dot: Callable | None = None, norm: Callable | None = None):
     """Solve A x = b from x = 0 to |b - A x|_2 <= ``atol`` or ``max_products`` products.
 
-    ``matvec(v)``: A v for a vector (n,) of ``xp``; ``b`` (n,).  Returns (x, products,
-    residual) with the residual the GMRES estimate |g_k| (exact in exact arithmetic)."""
+    ``matvec(v)``: A v for a vector (n,) of ``xp``; ``b`` (n,).  ``dot(V, w)``: the
+    products V @ w of the (k, n) basis with a vector (default V @ w); ``norm(v)``: |v|_2
+    as a float (default xp.linalg.norm): the hooks of a vector distributed over ranks
+    (parallel/slabgas.py: sums over the owned entries, the same bits on every rank).
+    Returns (x, products, residual) with the residual the GMRES estimate |g_k| (exact in
+    exact arithmetic)."""
+    if dot is None:
+        dot = lambda V, w: V @ w  # noqa: E731
+    if norm is None:
+        norm = lambda v: float(xp.linalg.norm(v))  # noqa: E731
     n = int(b.shape[0])
     x = xp.zeros_like(b)
     r = b
-    beta = float(xp.linalg.norm(r))
+    beta = norm(r)
     products = 0
     V = None
     while beta > atol and products < max_products:
@@ -49,12 +58,12 @@ def gmres(matvec: Callable, b, xp, atol: float, restart: int, max_products: int)
             w = matvec(V[k])
             products += 1
             basis = V[:k + 1]
-            h = basis @ w                     # classical Gram-Schmidt ...
+            h = dot(basis, w)                 # classical Gram-Schmidt ...
             w = w - basis.T @ h
-            h2 = basis @ w                    # ... and once more (CGS2)
+            h2 = dot(basis, w)                # ... and once more (CGS2)
             w -= basis.T @ h2
             col = _host(h) + _host(h2)
-            h_next = float(xp.linalg.norm(w))
+            h_next = norm(w)
             for i in range(k):                # the earlier rotations on the new column
                 a, c = col[i], col[i + 1]
                 col[i], col[i + 1] = cs[i] * a + sn[i] * c, -sn[i] * a + cs[i] * c
@@ -84,5 +93,5 @@ def gmres(matvec: Callable, b, xp, atol: float, restart: int, max_products: int)
         if beta > atol and products < max_products:
             r = b - matvec(x)                 # restart from the true residual
             products += 1
-            beta = float(xp.linalg.norm(r))
+            beta = norm(r)
     return x, products, beta

@@ -74,6 +74,16 @@ class FluidState:
     nu_eff: object
 
 
+def inner_cells(grid, flags: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """Padded index of the gas cell next to each boundary face (flat face indices) of
+    ``grid`` with the cell ``flags`` (host, padded)."""
+    N = grid.n_padded
+    cell = faces % N
+    p = grid.padded_shape
+    stride = np.array([p[1] * p[2], p[2], 1])[faces // N]
+    return np.where(flags[cell] == FLUID, cell, cell + stride)
+
+
 class GasSolver:
     """Volume-averaged incompressible gas (model A) on a staggered grid."""
 
@@ -99,11 +109,7 @@ class GasSolver:
         assert not np.any(overlap), "inlet and wall velocities overlap"
         self.face_bc = be.asarray(arr.inlet_flux + arr.wall_velocity)
         # inlet zones with a schedule: their faces, and their flux at the peak value
-        self._scheduled = []
-        for b in model.boundaries:
-            if isinstance(b, InletZone) and b.schedule:
-                faces = np.asarray(arr.zones[b.name][0], dtype=np.int64)
-                self._scheduled.append((b, be.asarray(faces), be.asarray(arr.inlet_flux[faces])))
+        self._scheduled = self._scheduled_zones(arr.zones)
         self._inlet_factor: dict[str, float] = {}
         self.mass_source = be.asarray(arr.mass_source)
         self.jet_momentum = be.asarray(arr.jet_momentum)
@@ -144,10 +150,10 @@ class GasSolver:
         self._humidity_new = xp.full(N, float(model.initial_humidity))
         self.heat_source_array = xp.zeros(N)
         self.vapour_source_array = xp.zeros(N)
-        active = arr.flags == FLUID
-        self.pressure_solver = PressureSolver(
-            grid, active, be, model.pressure, self.conductance,
-            singular=not bool(np.any(arr.flags == OUTLET)))
+        self.pressure_solver = self._make_pressure_solver()
+        #: work arrays of the continuity balance (the pressure solver's, free then)
+        ps = self.pressure_solver
+        self._scratch = (ps.z, ps.p, ps.q)
         self.turbulence = make_turbulence_model(model.turbulence, **model.turbulence_params)
         self.momentum_scheme = scheme_code(model.momentum_scheme, "numerics.momentum_scheme")
         self.scalar_scheme = scheme_code(model.scalar_scheme, "numerics.scalar_scheme")
@@ -156,8 +162,8 @@ class GasSolver:
         self._dt_prev = 0.0
         self._eps_pending = False
         self._inlet_rate = self._boundary_rate()
-        self._source_accel = float(np.linalg.norm(model.gravity)) + float(
-            np.max(np.abs(arr.jet_momentum), initial=0.0)) / self.rho
+        self._source_accel = float(np.linalg.norm(model.gravity)) + self._maxima(
+            np.abs(arr.jet_momentum))[0] / self.rho
         self._rate = self._inlet_rate
         self.last: Diagnostics | None = None
         #: cumulative boundary flows of the scalars (the thermal ledgers): None = not
@@ -165,6 +171,57 @@ class GasSolver:
         #: scalar_flow_ref, accumulated by _transport_scalars (cfd/scalars.scalar_boundary_flow)
         self.scalar_flows: dict[str, list[float]] | None = None
         self.scalar_flow_ref = {"temperature": 0.0, "humidity": 0.0}
+
+    # ------------------------------------------------------------ hooks
+    # (one process: the whole grid; parallel/slabgas.py overrides them for a rank's slab)
+    def _make_pressure_solver(self) -> PressureSolver:
+        """The pressure solver of the projection step, reading :attr:`conductance`."""
+        flags = self.model.arrays.flags
+        return PressureSolver(self.grid, flags == FLUID, self.backend, self.model.pressure,
+                              self.conductance, singular=not bool(np.any(flags == OUTLET)))
+
+    def _scheduled_zones(self, zones: dict) -> list:
+        """[(zone, its faces, their flux at the zone's peak value)] of the scheduled inlet
+        zones; ``zones``: {name: (flat face indices, weights)} of this solver's grid."""
+        be, out = self.backend, []
+        for b in self.model.boundaries:
+            if isinstance(b, InletZone) and b.schedule:
+                faces = np.asarray(zones[b.name][0], dtype=np.int64)
+                out.append((b, be.asarray(faces), be.asarray(self.model.arrays.inlet_flux[faces])))
+        return out
+
+    def _refresh(self, *arrays) -> None:
+        """Make the given state arrays consistent after a stage wrote them (no-op here)."""
+
+    def _maxima(self, *arrays) -> list[float]:
+        """[max of each array] over the whole padded layout (non-empty arrays)."""
+        return [float(a.max()) for a in arrays]
+
+    def _sums(self, *arrays) -> list[float]:
+        """[sum of each array] over the whole padded layout."""
+        return [float(self.backend.xp.sum(a)) for a in arrays]
+
+    def _dots(self, basis, w):
+        """basis @ w (the Gram-Schmidt products of :func:`.krylov.gmres`)."""
+        return basis @ w
+
+    def _norm(self, v) -> float:
+        """|v|_2 (:func:`.krylov.gmres`)."""
+        return float(self.backend.xp.linalg.norm(v))
+
+    def _pressure_coefficients(self) -> None:
+        """The pressure solver's coefficients from the predictor's conductances."""
+        self.pressure_solver.update_coefficients()
+
+    def _solve_pressure(self) -> tuple[int, float]:
+        """(iterations, residual) of the pressure correction φ (:attr:`correction`) of
+        the right-hand side :attr:`rhs`."""
+        return self.pressure_solver.solve(self.rhs, self.correction)
+
+    def _global(self, *names: str) -> tuple:
+        """(grid, model, [arrays]) of the whole domain for the output methods: the named
+        state arrays (device) on the whole grid."""
+        return self.grid, self.model, [getattr(self, n) for n in names]
 
     # ------------------------------------------------------------ coupling access
     @property
@@ -246,11 +303,7 @@ class GasSolver:
 
     def _inner_cells(self, faces: np.ndarray) -> np.ndarray:
         """Padded index of the gas cell next to each boundary face (flat face indices)."""
-        g = self.grid
-        N = g.n_padded
-        cell = faces % N
-        stride = np.array([g.padded_shape[1] * g.padded_shape[2], g.padded_shape[2], 1])[faces // N]
-        return np.where(self.model.arrays.flags[cell] == FLUID, cell, cell + stride)
+        return inner_cells(self.grid, self.model.arrays.flags, faces)
 
     def stable_dt(self) -> float:
         """Largest dt allowed by the CFL target, explicit diffusion and dt_max [s]."""
@@ -261,7 +314,7 @@ class GasSolver:
         cfl = m.target_cfl
         if rate > 0.0:
             dt = min(dt, cfl / rate)
-        nu_max = float(self.backend.xp.max(self.nu_eff))
+        nu_max = self._maxima(self.nu_eff)[0]
         if m.semi_implicit:
             kappa = 0.0  # momentum diffusion implicit; the scalars sub-cycle (_scalar_substeps)
         else:
@@ -288,8 +341,11 @@ class GasSolver:
         self.apply_inlet_schedules(self.time)
         if not self._eps_pending:
             xp.copyto(self.eps_new, self.eps_old)
-        self.turbulence.update(be, grid, self.nu_eff, self.vel, self.flags, self.dims,
-                               self.h, self.nu)
+        self._refresh(self.eps_new, self.beta_array, self.source, self.heat_source_array,
+                      self.vapour_source_array)
+        if self.turbulence.update(be, grid, self.nu_eff, self.vel, self.flags, self.dims,
+                                  self.h, self.nu):
+            self._refresh(self.nu_eff)
         inv_rho = 1.0 / self.rho
         kw = self.predictor_arguments(dt)
         if m.semi_implicit:
@@ -297,13 +353,14 @@ class GasSolver:
         else:
             momentum_predictor(be, grid.n_face_threads, w=self.vel, vel_star=self.vel_star,
                                mode=0, **kw)
-        ps = self.pressure_solver
-        ps.update_coefficients()
+        self._refresh(self.vel_star, self.conductance, self.history)
+        self._pressure_coefficients()
+        res, scale, rate = self._scratch
         continuity_balance(be, grid.n_cells, vel=self.vel_star, eps_old=self.eps_old,
             eps_new=self.eps_new, open_frac=self.open_fraction, mass_source=self.mass_source,
             flags=self.flags, dims=self.dims, h=self.h, dt=dt, inv_rho=inv_rho, mode=0,
-            out_a=self.rhs, out_b=ps.p, out_c=ps.q)
-        iterations, residual = ps.solve(self.rhs, self.correction)
+            out_a=self.rhs, out_b=scale, out_c=rate)
+        iterations, residual = self._solve_pressure()
         if not math.isfinite(residual):
             raise CFDDivergenceError(
                 "NaN or Inf in the pressure equation (check ε_g > 0, β and the sources)",
@@ -315,19 +372,18 @@ class GasSolver:
             G=self.conductance, phi=self.correction, pressure=self.pressure, eps_new=self.eps_new,
             open_frac=self.open_fraction, flags=self.flags, dims=self.dims, h=self.h, dt=dt,
             rho=self.rho)
+        self._refresh(self.vel, self.pressure)
         # diagnostics (work arrays of the pressure solver are free now)
-        res, scale, rate = ps.z, ps.p, ps.q
         continuity_balance(be, grid.n_cells, vel=self.vel, eps_old=self.eps_old,
             eps_new=self.eps_new, open_frac=self.open_fraction, mass_source=self.mass_source,
             flags=self.flags, dims=self.dims, h=self.h, dt=dt, inv_rho=inv_rho, mode=1, out_a=res,
             out_b=scale, out_c=rate)
-        max_rate = float(xp.max(rate))
+        max_res, max_scale, max_rate = self._maxima(res, scale, rate)
         if m.transport_scalars:
             n_sub = self._scalar_substeps(dt, max_rate) if m.semi_implicit else 1
             for _ in range(n_sub):
                 self._transport_scalars(dt / n_sub)
-        max_scale = float(xp.max(scale))
-        cont = float(xp.max(res)) / max_scale if max_scale > 0.0 else 0.0
+        cont = max_res / max_scale if max_scale > 0.0 else 0.0
         cfl = max_rate * dt
         self.step_count += 1
         self.time += dt
@@ -386,19 +442,22 @@ class GasSolver:
             return
         out, coef, dims = self._product, self._coef, self.dims
         u1 = self.vel_star  # the products do not touch it
+        self._refresh(u1)
         upwind_product(be, n, coef=coef, x=u1, y=out, dims=dims)
         self.momentum_sweeps += 1
         rhs = self._const - out
-        scale = float(xp.linalg.norm(u1))
+        scale = self._norm(u1)
 
         def product(x):
+            self._refresh(x)
             upwind_product(be, n, coef=coef, x=x, y=out, dims=dims)
             self.momentum_sweeps += 1
             return out
 
         atol = self.model.implicit_tolerance * scale
         left = max(1, self.model.implicit_sweeps - 1)
-        x, _, _ = gmres(product, rhs, xp, atol=atol, restart=min(20, left), max_products=left)
+        x, _, _ = gmres(product, rhs, xp, atol=atol, restart=min(20, left), max_products=left,
+                        dot=self._dots, norm=self._norm)
         u1 += x
 
     def _scalar_substeps(self, dt: float, rate: float) -> int:
@@ -407,7 +466,7 @@ class GasSolver:
         diffusion bound of the effective diffusivity κ + ν_t/Pr_t in each."""
         m, g = self.model, self.model.gas
         h = np.asarray(self.grid.spacing)
-        nu_t = max(float(self.backend.xp.max(self.nu_eff)) - self.nu, 0.0)
+        nu_t = max(self._maxima(self.nu_eff)[0] - self.nu, 0.0)
         kappa = max(g.thermal_diffusivity + nu_t / g.turbulent_prandtl,
                     g.vapour_diffusivity + nu_t / g.turbulent_schmidt)
         n = math.ceil(rate * dt / m.cfl * (1.0 - 1e-12))
@@ -436,6 +495,7 @@ class GasSolver:
                 inv_prt=float(inv_pr), scheme=self.scalar_scheme)
             setattr(self, name, new)
             setattr(self, f"_{name}_new", old)
+        self._refresh(self.temperature, self.humidity)
 
     def track_scalar_flows(self, temperature_ref: float = 0.0) -> None:
         """Start accumulating the scalars' boundary flows (:attr:`scalar_flows`)."""
@@ -453,8 +513,9 @@ class GasSolver:
             inv_rho=inv_rho, kappa=float(kappa), nu_mol=self.nu, inv_prt=float(inv_pr),
             q_ref=float(self.scalar_flow_ref[name]))
         tot = self.scalar_flows[name]
-        tot[0] += dt * float(self.backend.xp.sum(f_in))
-        tot[1] += dt * float(self.backend.xp.sum(f_out))
+        s_in, s_out = self._sums(f_in, f_out)
+        tot[0] += dt * s_in
+        tot[1] += dt * s_out
 
     # ------------------------------------------------------------ state / restart
     _STATE_ARRAYS = ("vel", "history", "pressure", "eps_old", "temperature", "humidity",
@@ -498,10 +559,11 @@ class GasSolver:
         from the lowest to the highest boundary face (cell-layer mean pressures
         extrapolated linearly half a cell to the faces), Δp_hydro the gas column's own
         weight between them; ``bed_pressure_drop`` = Δp - Δp_hydro."""
-        grid, xp = self.grid, self.backend.xp
+        xp = self.backend.xp
+        grid, _, (pressure,) = self._global("pressure")
         grav = np.asarray(self.model.gravity, dtype=float)
         axis = int(np.argmax(np.abs(grav))) if np.any(grav) else 2
-        p = grid.interior(self.pressure)
+        p = grid.interior(pressure)
         n = grid.shape[axis]
 
         def layer(k):
@@ -521,42 +583,45 @@ class GasSolver:
 
     def cell_velocity(self) -> np.ndarray:
         """(nx, ny, nz, 3) cell-centred gas velocity (host copy) [m/s]."""
-        return cell_centred_velocity(self.grid, self.backend.to_host(self.vel))
+        grid, _, (vel,) = self._global("vel")
+        return cell_centred_velocity(grid, self.backend.to_host(vel))
 
     def fields(self) -> dict[str, np.ndarray]:
         """Cell-centred host arrays for the writers: velocity (nx, ny, nz, 3) [m/s],
         pressure [Pa], eps_g [-], temperature [K], humidity [-], open_fraction [-],
         nu_eff [m²/s] (each (nx, ny, nz))."""
         be = self.backend
-        g = self.grid
-        host = lambda a: np.ascontiguousarray(g.interior(be.to_host(a)))  # noqa: E731
+        names = ("vel", "pressure", "eps_old", "temperature", "humidity", "open_fraction",
+                 "nu_eff")
+        g, _, arrays = self._global(*names)
+        a = {n: be.to_host(v) for n, v in zip(names, arrays)}
+        host = lambda n: np.ascontiguousarray(g.interior(a[n]))  # noqa: E731
         return {
-            "velocity": self.cell_velocity(),
-            "pressure": host(self.pressure),
-            "eps_g": host(self.eps_old),
-            "temperature": host(self.temperature),
-            "humidity": host(self.humidity),
-            "open_fraction": host(self.open_fraction),
-            "nu_eff": host(self.nu_eff),
+            "velocity": cell_centred_velocity(g, a["vel"]),
+            "pressure": host("pressure"),
+            "eps_g": host("eps_old"),
+            "temperature": host("temperature"),
+            "humidity": host("humidity"),
+            "open_fraction": host("open_fraction"),
+            "nu_eff": host("nu_eff"),
         }
 
     def boundary_mass_flows(self) -> dict[str, float]:
         """Measured gas mass flow [kg/s] into each inlet zone and out of each outlet,
         from the current face velocities (host computation)."""
         be = self.backend
-        vel = be.to_host(self.vel)
-        eps = be.to_host(self.eps_old)
-        phi = be.to_host(self.open_fraction)
-        g = self.grid
+        g, model, arrays = self._global("vel", "eps_old", "open_fraction")
+        vel, eps, phi = (be.to_host(a) for a in arrays)
+        arr = model.arrays
         N = g.n_padded
         out = {}
-        for table, sign_in in ((self.model.arrays.zones, True), (self.model.arrays.outlets, False)):
+        for table, sign_in in ((arr.zones, True), (arr.outlets, False)):
             for name, (faces, weight) in table.items():
-                inner = self._inner_cells(faces)
+                inner = inner_cells(g, arr.flags, faces)
                 area = np.array([g.face_area(a) for a in range(3)])[faces // N]
                 flux = vel[faces] * phi[inner] * eps[inner] * area * self.rho
                 if sign_in:
-                    sgn = np.sign(self.model.arrays.inlet_flux[faces])
+                    sgn = np.sign(arr.inlet_flux[faces])
                     out[name] = float(np.sum(sgn * flux * weight))
                 else:
                     out[name] = float(np.sum(weight * flux))

@@ -3,7 +3,7 @@ particles (:mod:`.decomposition`, :mod:`.domain`), a replicated gas with rank-su
 coupling sources (:mod:`.gas`) and a run loop that gathers the output on rank 0
 (:mod:`.simulation`); the first pieces of the gas cells split over the ranks, not used by
 runs yet: slabs of cells and their halos (:mod:`.cells`), the distributed pressure solve
-(:mod:`.pressure`).  docs/parallel.md describes what is split and what is not yet.
+(:mod:`.pressure`), the gas step on slabs (:mod:`.slabgas`).  docs/parallel.md describes what is split and what is not yet.
 
 ``mpirun -n N granulab run CASE`` routes here when :func:`world_size` is above 1; mpi4py
 is imported only then, so single-process runs never touch MPI.

@@ -14,11 +14,16 @@ holds the neighbours' values, as after a halo exchange); gathering takes every r
 owned layers ``1 .. n_r`` (and the domain's ghost layers from the first and last rank),
 so a face on a cut belongs to the rank below it, where it is the +face of its last cell.
 
-Halo exchange (width 1): each rank sends its first owned layer to the rank below and its
-last one to the rank above (:class:`CellHalo`, two tagged Sendrecv on contiguous
-copies: every rank sends up and receives from below, then sends down and receives from
-above, so no ordering of the ranks can deadlock; the end ranks' missing neighbours are
-MPI.PROC_NULL and their domain ghosts stay as they are).
+Halo exchange (:class:`CellHalo`, a width of ``overlap`` cells plus the padding layer;
+``overlap`` 0 is the 1-cell halo of the pressure solve): every layer of a slab array
+that the gather does not take from it (:meth:`CellSlabs.kept_range`) is copied from the
+rank whose array the gather takes it from, its owner (one message per pair of ranks
+whose ranges meet, the layers of all the arrays of one call packed into it; posted as
+non-blocking sends and receives, so no ordering of the ranks can deadlock; a slab widened
+past its neighbour reaches the rank after it).  The domain's ghost layers belong to the
+first and the last rank and stay as they are there.  Its reverse, :meth:`CellHalo.fold`,
+adds every rank's non-owned interior layers into their owners' (the particles' deposits
+into the overlap cells), then refreshes.
 
 Overlap: a slab widened by ``overlap`` cells on each cut side (:meth:`CellSlabs.extent`)
 is a sub-grid whose interior includes the neighbours' first cells; a face kernel run on
@@ -38,9 +43,9 @@ import numpy as np
 from ..cfd.errors import CFDInputError
 from ..cfd.grid import AXES, StaggeredGrid
 
-#: MPI tags of the two halo phases (parallel/domain.py uses 11 and 12)
-TAG_UP = 21
-TAG_DOWN = 22
+#: MPI tags of the halo refresh and of the fold (parallel/domain.py uses 11 and 12)
+TAG_HALO = 21
+TAG_FOLD = 22
 #: fewest cells a slab may have along the cut axis
 MIN_CELLS = 2
 
@@ -156,6 +161,23 @@ class CellSlabs:
         o = self.bounds[r] - self.extent(r, overlap)[0]
         return self._layers(a, o + 1, o + self.count(r) + 1, self.subgrid(r, overlap).padded_shape)
 
+    def kept_range(self, r: int, overlap: int = 0) -> tuple[int, int]:
+        """[first, end) of the padded layers along the cut axis of slab ``r``'s array
+        (widened by ``overlap``) that :meth:`gather` takes: its owned layers and, on the
+        first / last slab, the domain's ghost layer.  Over the slabs they cover every
+        layer of the global array once."""
+        o = self.bounds[r] - self.extent(r, overlap)[0]
+        first = 0 if r == 0 else 1
+        end = self.count(r) + 2 if r == self.n_ranks - 1 else self.count(r) + 1
+        return o + first, o + end
+
+    def kept(self, a, r: int, overlap: int = 0):
+        """View of the layers of slab array ``a`` that :meth:`gather` takes
+        (:meth:`kept_range`; blocks of padded slab arrays: (k, ..layers.., ., .)): its
+        share of a sum or a maximum over the whole padded array."""
+        lo, hi = self.kept_range(r, overlap)
+        return self._layers(a, lo, hi, self.subgrid(r, overlap).padded_shape)
+
     def layer(self, a, r: int, index: int):
         """View of padded layer ``index`` (0 .. n_r + 1) along the cut axis of slab ``r``'s
         array ``a`` (blocks of padded slab arrays)."""
@@ -190,59 +212,110 @@ class CellSlabs:
         pshape = self.grid.padded_shape
         k = np.asarray(parts[0]).size // self.subgrid(0, overlap).n_padded
         out = np.zeros(k * self.grid.n_padded, dtype=np.asarray(parts[0]).dtype)
-        last = self.n_ranks - 1
         for r, part in enumerate(parts):
-            lo, n = self.bounds[r], self.count(r)
-            o = lo - self.extent(r, overlap)[0]
-            first = 0 if r == 0 else 1
-            end = n + 2 if r == last else n + 1
-            src = self._layers(np.asarray(part), o + first, o + end,
-                               self.subgrid(r, overlap).padded_shape)
+            first, end = self.kept_range(r, overlap)
+            lo = self.extent(r, overlap)[0]
+            src = self._layers(np.asarray(part), first, end, self.subgrid(r, overlap).padded_shape)
             self._layers(out, lo + first, lo + end, pshape)[...] = src
         return out
 
 
 class CellHalo:
-    """The 1-cell halo exchange of rank ``rank``'s slab arrays (module docstring) over
-    the mpi4py communicator ``comm`` (its ranks in slab order).  ``backend``: device
-    arrays go through host copies (no CUDA-aware MPI assumed)."""
+    """The halo exchange of rank ``rank``'s slab arrays widened by ``overlap`` cells
+    (module docstring) over the mpi4py communicator ``comm`` (its ranks in slab order):
+    :meth:`exchange` (refresh) and :meth:`fold`.  ``overlap`` 0: the 1-cell halo of the
+    slab's padding.  ``backend``: device arrays go through host copies (no CUDA-aware MPI
+    assumed)."""
 
-    def __init__(self, slabs: CellSlabs, rank: int, comm, backend):
-        from mpi4py import MPI
-
+    def __init__(self, slabs: CellSlabs, rank: int, comm, backend, overlap: int = 0):
         if comm.Get_size() != slabs.n_ranks:
             raise CFDInputError("slabs", slabs.n_ranks, f"one slab per rank ({comm.Get_size()})")
         self.slabs = slabs
         self.rank = int(rank)
         self.comm = comm
         self.backend = backend
+        self.overlap = int(overlap)
         self.n = slabs.count(self.rank)
-        self.below = self.rank - 1 if self.rank > 0 else MPI.PROC_NULL
-        self.above = self.rank + 1 if self.rank < slabs.n_ranks - 1 else MPI.PROC_NULL
-        self._null = MPI.PROC_NULL
-        self._buffers: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        self.shape = slabs.subgrid(self.rank, self.overlap).padded_shape
+        n_global = slabs.grid.shape[slabs.axis]
 
-    def _buffer(self, a) -> tuple[np.ndarray, np.ndarray]:
-        """(send, receive) contiguous host buffers of one layer of ``a``'s blocks."""
-        view = self.slabs.layer(a, self.rank, 0)
-        key = view.size
-        if key not in self._buffers:
-            self._buffers[key] = (np.empty(view.shape), np.empty(view.shape))
-        return self._buffers[key]
+        def held(r):   # global padded layers of slab r's array
+            lo, hi = slabs.extent(r, self.overlap)
+            return lo, hi + 2
 
-    def _phase(self, a, send_index: int, dest, recv_index: int, source, tag: int) -> None:
-        s, rank = self.slabs, self.rank
-        send, recv = self._buffer(a)
-        if dest != self._null:
-            send[...] = self.backend.to_host(s.layer(a, rank, send_index))
-        self.comm.Sendrecv(send, dest=dest, sendtag=tag, recvbuf=recv, source=source,
-                           recvtag=tag)
-        if source != self._null:
-            s.layer(a, rank, recv_index)[...] = self.backend.asarray(recv)
+        def kept(r):   # global padded layers the gather takes from slab r
+            lo = slabs.extent(r, self.overlap)[0]
+            a, b = slabs.kept_range(r, self.overlap)
+            return lo + a, lo + b
 
-    def exchange(self, a) -> None:
-        """Fill the cut-axis padding of slab array ``a`` (padded cell field (N,) or blocks
-        of them, device or host) with the neighbours' boundary layers, in place."""
-        n = self.n
-        self._phase(a, n, self.above, 0, self.below, TAG_UP)
-        self._phase(a, 1, self.below, n + 1, self.above, TAG_DOWN)
+        def meet(a, b, interior=False):
+            lo, hi = max(a[0], b[0]), min(a[1], b[1])
+            if interior:  # the domain's ghost layers are not folded
+                lo, hi = max(lo, 1), min(hi, n_global + 1)
+            return (lo, hi) if lo < hi else None
+
+        mine = held(self.rank)[0]
+        local = lambda g: None if g is None else (g[0] - mine, g[1] - mine)  # noqa: E731
+        #: {peer: (first, end) local layers} this rank receives from / sends to the peer
+        #: (the refresh), and the same restricted to the domain's interior (the fold)
+        self.recv, self.send, self.fold_recv, self.fold_send = {}, {}, {}, {}
+        for s in range(slabs.n_ranks):
+            if s == self.rank:
+                continue
+            for table, a, b, interior in (
+                    (self.recv, held(self.rank), kept(s), False),
+                    (self.send, kept(self.rank), held(s), False),
+                    (self.fold_send, held(self.rank), kept(s), True),
+                    (self.fold_recv, kept(self.rank), held(s), True)):
+                rng = local(meet(a, b, interior))
+                if rng is not None:
+                    table[s] = rng
+
+    def _view(self, a, rng):
+        return self.slabs._layers(a, rng[0], rng[1], self.shape)
+
+    def _pack(self, arrays, rng) -> np.ndarray:
+        parts = [np.asarray(self.backend.to_host(self._view(a, rng))).ravel() for a in arrays]
+        return np.ascontiguousarray(np.concatenate(parts), dtype=np.float64)
+
+    def _size(self, arrays, rng) -> int:
+        return sum(self._view(a, rng).size for a in arrays)
+
+    def _unpack(self, arrays, rng, buf: np.ndarray, add: bool) -> None:
+        off = 0
+        for a in arrays:
+            v = self._view(a, rng)
+            vals = self.backend.asarray(buf[off:off + v.size].reshape(v.shape))
+            off += v.size
+            if add:
+                v += vals
+            else:
+                v[...] = vals
+
+    def _transfer(self, arrays, send: dict, recv: dict, tag: int, add: bool) -> None:
+        from mpi4py import MPI
+
+        bufs = {s: np.empty(self._size(arrays, rng)) for s, rng in recv.items()}
+        reqs = [self.comm.Irecv(bufs[s], source=s, tag=tag) for s in sorted(recv)]
+        out = {s: self._pack(arrays, rng) for s, rng in send.items()}
+        reqs += [self.comm.Isend(out[s], dest=s, tag=tag) for s in sorted(send)]
+        MPI.Request.Waitall(reqs)
+        for s in sorted(recv):   # rank order: the fold adds the lower ranks' first
+            self._unpack(arrays, recv[s], bufs[s], add)
+
+    def exchange(self, *arrays) -> None:
+        """Refresh, in place, every layer of the slab arrays ``arrays`` (padded cell
+        fields (N,) or blocks of them, device or host; float64) that this rank does not
+        own from its owner (the neighbours' layers of the padding and of the overlap);
+        collective."""
+        if arrays:
+            self._transfer(arrays, self.send, self.recv, TAG_HALO, add=False)
+
+    def fold(self, *arrays) -> None:
+        """The reverse halo, then the refresh (collective): each interior layer a rank
+        holds but does not own is added into its owner's layer, the owner's own value
+        first, then the other ranks' in rank order (lower ranks before higher); every
+        rank then holds the owners' sums in its overlap too."""
+        if arrays:
+            self._transfer(arrays, self.fold_send, self.fold_recv, TAG_FOLD, add=True)
+            self.exchange(*arrays)
