@@ -49,6 +49,12 @@ def slab_runs(tmp_path_factory):
     d = tmp_path_factory.mktemp("slabs")
     case = _write_case(d)
     case.write_text(SLABS)
+    # the bed thrown upwards at 1 m/s: its count median climbs ~2 cells, so the cut and the
+    # gas slabs move during the run
+    bed = np.loadtxt(d / "bed.csv", delimiter=",", skiprows=1)
+    bed[:, 6] += 1.0
+    np.savetxt(d / "bed.csv", bed, delimiter=",", header="x,y,z,diameter,vx,vy,vz,liquid",
+               comments="", fmt="%.17g")
 
     def run(*args, n=1):
         cmd = [*GRANULAB, *args] if n == 1 else [*_launcher(), "-n", str(n), *GRANULAB, *args]
@@ -76,7 +82,7 @@ def test_slab_gas_run_conserves_and_moves_the_gas_with_the_cuts(slab_runs):
     b = info["gas_bounds"]
     assert b[0] == 0 and b[-1] == 20 and all(b[i + 1] - b[i] >= 3 for i in range(2))
     assert info["cuts"][0] == pytest.approx(b[1] * 0.05 / 20, abs=1e-15)
-    assert info["gas_reslabs"] >= 1
+    assert info["gas_reslabs"] >= 2          # placed at the start, moved at least once
     assert sum(r["owned"] for r in info["per_rank"]) == 714
     ck, fin = _final(slab_runs / "slabs")
     assert fin["pid"].tolist() == list(range(714))
@@ -124,8 +130,8 @@ def test_slab_gas_run_resumes_to_the_bit(slab_runs):
 
 
 def test_slab_gas_refuses_what_it_does_not_run_yet(tmp_path):
-    """[thermal] with gas = "slabs": a CaseError (exit code 2 from the CLI) naming the
-    key and what is allowed, before anything is built or written."""
+    """The droplet spray with gas = "slabs": a CaseError (exit code 2 from the CLI)
+    naming the key and what is allowed, before anything is built or written."""
     from granulab.config import load_case
     from granulab.config.schema import ParallelSettings
     from granulab.errors import CaseError
@@ -133,8 +139,8 @@ def test_slab_gas_refuses_what_it_does_not_run_yet(tmp_path):
     from test_parallel import SelfComm
 
     src = Path(__file__).resolve().parents[1] / "src" / "granulab" / "cases"
-    case = load_case(src / "top_spray" / "top_spray_thermal_small.toml")
+    case = load_case(src / "top_spray" / "borner_top_spray_2umf.toml")
     case.parallel = ParallelSettings(gas="slabs")
-    with pytest.raises(CaseError, match=r"parallel.gas.*\[thermal\].*replicated"):
+    with pytest.raises(CaseError, match=r"parallel.gas.*droplet.*replicated"):
         ParallelSimulation(case, out_dir=tmp_path / "out", comm=SelfComm())
     assert not (tmp_path / "out").exists()

@@ -3,8 +3,9 @@ the laptop heated top-spray case (300 particles, 50 degC air, a zone spray of a 
 suspension: film drying, layering growth, contact conduction) for 200 steps on one
 process and as ``mpiexec -n 2 granulab run``, the ranks cut across the bed (axis x),
 the beads started with random velocities (particles migrate between the ranks).  One module
-fixture runs each launch mode once (CI time); the resume test adds one 2-rank run of
-100 steps."""
+fixture runs each launch mode once (CI time), with the gas replicated and with its cells
+split over the ranks (``[parallel] gas = "slabs"``); the resume test adds one 2-rank run
+of 100 steps."""
 from __future__ import annotations
 
 import csv
@@ -62,6 +63,9 @@ def heated(tmp_path_factory):
     case = _write_case(root)
     _serial(root, "run", str(case), "--out", str(root / "serial"))
     _mpi(root, "run", str(case), "--out", str(root / "par"))
+    slabs = root / "slabs.toml"
+    slabs.write_text(case.read_text().replace("check = true\n", 'check = true\ngas = "slabs"\n'))
+    _mpi(root, "run", str(slabs), "--out", str(root / "slabs"))
     return root
 
 
@@ -119,6 +123,37 @@ def test_thermal_ledgers_close_under_mpi(heated):
             if k.startswith(("in_", "out_", "stock_")):
                 assert _rel(s[k], p[k]) < 1e-10 or np.max(np.abs(s[k])) == 0.0, (name, k)
     w = _series(heated / "par", "ledger_water")
+    assert w["in_sprayed"][-1] > 0.0 and w["stock_vapour"][-1] > 0.0
+
+
+def test_thermal_on_gas_slabs_matches_and_closes_its_ledgers(heated):
+    """The gas cells split over the 2 ranks (11 cells along x: slabs of 4 and 7 cells at
+    the count median moved to a cell edge, with 2 overlap cells;
+    parallel/slabcoupling.py): the particles' thermal state, the gas
+    temperature, humidity, velocity and pressure and the pending exchange against one
+    process, and the four ledgers closing at every output.  Not round-off here: the
+    case's pressure tolerance is 1e-6 and the slabs' preconditioner (block Jacobi with
+    a coarse space) takes other iterates than one process's multigrid, so the pressure
+    differs within that tolerance (measured 7.3e-7 relative), the velocity 3.1e-8, the
+    humidity 9.6e-9, the pending exchange 1.4e-8, the gas temperature 2.6e-10, the
+    particles' layer mass 7.5e-9 and their temperatures 2.2e-13; asserted 10x those
+    bounds' orders (1e-5, 1e-6, 1e-7).  The ledgers: energy 3.3e-12 relative
+    (one process 3.7e-11), below the 1e-9 of the one-process tests."""
+    cs, a = _state(heated / "serial")
+    cp, b = _state(heated / "slabs")
+    info = json.loads((heated / "slabs" / "parallel.json").read_text())
+    assert info["gas"] == "slabs" and info["gas_bounds"][0] == 0 and info["gas_bounds"][-1] == 11
+    assert cs.step == cp.step == 200 and a["pid"].tolist() == b["pid"].tolist()
+    for k in PARTICLE:
+        assert _rel(a[k], b[k]) < 1e-7, (k, _rel(a[k], b[k]))
+    for k, tol in (("gas_pressure", 1e-5), ("gas_vel", 1e-6), ("gas_temperature", 1e-7),
+                   ("gas_humidity", 1e-7), ("thermal_bank", 1e-7)):
+        assert _rel(cs.arrays[k], cp.arrays[k]) < tol, (k, _rel(cs.arrays[k], cp.arrays[k]))
+    for name in LEDGERS:
+        p = _series(heated / "slabs", f"ledger_{name}")
+        assert len(p["time"]) == 3
+        assert np.max(p["relative_residual"]) < 1e-9, (name, p["relative_residual"])
+    w = _series(heated / "slabs", "ledger_water")
     assert w["in_sprayed"][-1] > 0.0 and w["stock_vapour"][-1] > 0.0
 
 

@@ -121,6 +121,16 @@ class ParallelSimulation(Simulation):
                 start()
                 self.sync_mirror(everywhere=True)
             thermal.at_start = thermal_start
+        ledgers = self.subsystem("ledgers")
+        if self._slab is not None and self._thermal is not None and ledgers is not None:
+            open_ledgers = ledgers.at_start
+
+            def ledgers_start():
+                # the gas stocks' opening values of the whole gas, not of a rank's slab
+                self._sync_gas()
+                with self._on_full_coupler():
+                    open_ledgers()
+            ledgers.at_start = ledgers_start
         flow = self.subsystem("particle_flow")
         release = self._wet.release if self._wet is not None and self._wet.bridges else None
         self._flow = (FlowRanks(flow, comm, solver, self.local, lambda: solver.n_own, release)

@@ -134,14 +134,6 @@ class SlabVoidFraction(VoidFraction):
         return self._folded(out)
 
 
-def slab_open_fraction(slabs: CellSlabs, rank: int, open_fraction, overlap: int) -> np.ndarray:
-    """The widened slab's (nx, ny, nz) block of the case's geometric open fraction."""
-    lo, hi = slabs.extent(rank, overlap)
-    sl = [slice(None)] * 3
-    sl[slabs.axis] = slice(lo, hi)
-    return np.ascontiguousarray(np.asarray(open_fraction)[tuple(sl)])
-
-
 class SlabCoupler(CFDDEMCoupler):
     """:class:`CFDDEMCoupler` on this rank's gas slab (module docstring), made from the
     run's one-process coupler ``full`` (on the full gas: the mirror the output reads).
@@ -199,8 +191,7 @@ class SlabCoupler(CFDDEMCoupler):
         gas.last = old.last if old is not None else full.last
         self.slabs = slabs
         self.reslabs += 1
-        self.bind_gas(gas, slab_open_fraction(slabs, gas.rank, full.model.open_fraction,
-                                              self.overlap))
+        self.bind_gas(gas, gas.model.open_fraction)  # the widened slab's block
         for fn in self.listeners:
             fn(old, gas)
 
