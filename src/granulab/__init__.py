@@ -4,6 +4,10 @@ Public API (see docs/): ``Case``, ``Simulation``, ``Results``, ``get_backend``.
 """
 from __future__ import annotations
 
+from .parallel import one_blas_thread_per_rank
+
+one_blas_thread_per_rank()  # before numpy loads its BLAS
+
 from ._version import __version__  # noqa: E402
 from .backend import get_backend  # noqa: E402
 from .config import Case, load_case  # noqa: E402

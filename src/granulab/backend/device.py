@@ -122,17 +122,32 @@ class Backend:
 _BACKENDS: dict[str, Backend] = {}
 
 
+#: environment variables the MPI launchers set to the number of ranks on this node
+#: (Open MPI, MPICH/Hydra, PMI)
+LOCAL_RANK_VARIABLES = ("OMPI_COMM_WORLD_LOCAL_SIZE", "MPI_LOCALNRANKS", "PMI_LOCAL_SIZE")
+
+
+def local_ranks() -> int:
+    """MPI ranks on this node, from the launcher's environment (1 outside one)."""
+    for name in LOCAL_RANK_VARIABLES:
+        v = os.environ.get(name, "")
+        if v.isdigit() and int(v) > 0:
+            return int(v)
+    return 1
+
+
 def default_threads() -> int:
     """The CPU backend's thread count when the caller names none: ``GRANULAB_THREADS``
     from the environment if set (1 .. NUMBA_NUM_THREADS), else numba's
-    ``NUMBA_NUM_THREADS`` (all cores).  The test suite sets it to 1: its pytest-xdist
-    workers already take one core each."""
+    ``NUMBA_NUM_THREADS`` (all cores) shared by the MPI ranks on this node (the
+    launcher's local rank count: ranks x threads = cores).  The test suite sets it to 1:
+    its pytest-xdist workers already take one core each."""
     import numba
 
     most = int(numba.config.NUMBA_NUM_THREADS)
     raw = os.environ.get("GRANULAB_THREADS", "").strip()
     if not raw:
-        return most
+        return max(1, most // local_ranks())
     try:
         n = int(raw)
     except ValueError:

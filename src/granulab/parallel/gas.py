@@ -24,9 +24,17 @@ from ..coupling.voidfraction import VoidFraction
 
 
 def rank_ordered_sum(comm, local: np.ndarray) -> np.ndarray:
-    """sum_r local_r, the same bits on every rank (allgather, added in rank order)."""
-    parts = comm.allgather(np.ascontiguousarray(local))
-    out = parts[0].copy()
+    """sum_r local_r, the same bits on every rank (allgather, added in rank order).
+
+    float64 arrays go through the buffer ``Allgather`` (no pickling: ~30x less latency
+    for the distributed solvers' scalar dots, called a few times per iteration)."""
+    a = np.ascontiguousarray(local)
+    if a.dtype == np.float64 and hasattr(comm, "Allgather"):
+        parts = np.empty((comm.Get_size(), *a.shape))
+        comm.Allgather(a, parts)
+    else:
+        parts = comm.allgather(a)
+    out = np.array(parts[0], copy=True)
     for p in parts[1:]:
         out += p
     return out
