@@ -1,18 +1,20 @@
 """Run by tests/test_parallel_slabgas.py under mpiexec: ``python slabgas_ranks.py DIR``
 steps the gas of :func:`build_model` with the cells split over the ranks
 (granulab.parallel.slabgas.SlabGasSolver) for the cut axes and time schemes of
-:data:`CONFIGS` (by rank count) and writes on rank 0 ``DIR/slab_<scheme>_<axis>_<ranks>.npz``:
-the gathered state dict, the per-step diagnostics, stable_dt before and after, the
-fields, the pressure drop, the boundary mass flows and the scalar flows; with
-``resume`` also the state after :data:`HALF` steps and the state of a fresh
-SlabGasSolver that loaded it and took the remaining steps.  Before that, ``DIR/halo_<ranks>.npz``:
-every rank's arrays before and after a refresh and a fold of known fields.
+:data:`CONFIGS` (by rank count) and writes on rank 0
+``DIR/slab_<scheme>_<axis>_<ranks>.npz``: the gathered state dict, the per-step
+diagnostics, stable_dt before and after, the fields, the pressure drop, the boundary mass
+flows, the scalar flows and the steps' wall time [s]; with ``resume`` also the state
+after :data:`HALF` steps and the state of a fresh SlabGasSolver that loaded it and took
+the remaining steps.  Before that, ``DIR/halo_<ranks>.npz``: every rank's arrays before
+and after a refresh and a fold of known fields.
 
 The one-process side (the test) imports :func:`build_model`, :func:`coupling` and
 :func:`drive` from here, so both sides step the same case with the same inputs."""
 from __future__ import annotations
 
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -30,9 +32,10 @@ DT = {"ab2": 2.5e-4, "semi_implicit": 1e-3}
 TOL = 1e-12
 #: (scheme, cut axis, steps, resume) run by each rank count: every scheme along both axes
 #: once; 3 ranks along x are slabs of 2 cells, whose widened arrays reach past the
-#: neighbour (fewer semi-implicit steps there: 3 ranks on 2 cores are slow)
+#: neighbour (12 steps on 3 ranks: oversubscribed on 2 cores, a step there costs 2-3 times
+#: a 2-rank step, the collectives' latency)
 CONFIGS = {2: (("ab2", 2, STEPS, True), ("semi_implicit", 0, STEPS, False)),
-           3: (("ab2", 0, STEPS, False), ("semi_implicit", 2, 12, False))}
+           3: (("ab2", 0, 12, False), ("semi_implicit", 2, 12, False))}
 
 
 def build_model(scheme: str) -> GasModel:
@@ -195,6 +198,8 @@ def main(d: Path) -> None:
         local = _slab_local(slabs, r, gas.overlap)
         dt0 = gas.stable_dt()
         extra = {}
+        comm.Barrier()
+        t0 = time.perf_counter()
         if resume:
             diags = drive(gas, HALF, 0, local)
             half = gas.state_dict()
@@ -206,11 +211,12 @@ def main(d: Path) -> None:
             extra.update({f"resumed_{k}": np.asarray(v) for k, v in again.state_dict().items()})
         else:
             diags = drive(gas, steps, 0, local)
+        wall = time.perf_counter() - t0
         out = results(gas, diags, dt0)
         all_diags = comm.gather(out["diag"], root=0)
         if r == 0:
             np.savez(d / f"slab_{scheme}_{'xyz'[axis]}_{n}.npz", rank_diags=np.array(all_diags),
-                     overlap_1_refused=refused, **out, **extra)
+                     overlap_1_refused=refused, wall=wall, **out, **extra)
 
 
 if __name__ == "__main__":

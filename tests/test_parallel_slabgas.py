@@ -85,13 +85,14 @@ def test_the_ranks_step_the_one_process_gas(runs):
     and stable_dt (before and after) within 2 · steps · tol · κ (relative 2-norm) of one
     process: the two pressure solves stop at residuals <= tol, so each step's
     corrections differ by at most 2 tol |b| / λ_min, i.e. 2 tol κ relative, and the
-    steps add them (κ of the pressure operator: 1.9e2 AB2, 1.9e2 semi-implicit; bound
-    7.6e-9 / 4.6e-9 at 20 / 12 steps).
-    Measured (2 ranks z AB2, 2 x semi-implicit; 3 x AB2, 3 z semi-implicit, 12 steps):
-    u 1.4e-13 / 5.9e-14 / 1.2e-13 / 3.4e-14, p 9.4e-16 / 2.2e-16 / .. , T 7.4e-16, humidity
-    1.1e-14, ν_eff 1.5e-13, history 5.0e-13 (max-norm relative, the largest over the
-    configurations see docs/parallel.md); stable_dt 1.1e-14; the pressure solves take
-    14-22 iterations against one process's 10-11 (block Jacobi with a coarse correction)."""
+    steps add them (κ of the pressure operator 1.2e3 AB2, 2.0e3 semi-implicit: bounds
+    2.8e-8 .. 8.1e-8 at 12 / 20 steps).
+    Measured (2 ranks: AB2 cut along z, semi-implicit along x, 20 steps; 3 ranks: AB2
+    along x, semi-implicit along z, 12 steps), the largest of the four: u 5.1e-13, p
+    9.0e-14, T 1.8e-16, humidity 2.7e-14, ν_eff 1.3e-13, history 1.1e-12, CFL 1.0e-13,
+    stable_dt 5.5e-14, pressure drop 3.1e-13, outlet mass flow 4.9e-14 (inlets exact),
+    scalar flows 2.2e-15; the pressure solves take 14-23 iterations against one
+    process's 9-11 (block Jacobi with the coarse correction)."""
     d, ref, kappa = runs
     for n, scheme, axis, steps, _ in _configs():
         res, one = _load(d, n, scheme, axis), ref[scheme][steps]
@@ -123,7 +124,7 @@ def test_the_state_dict_is_the_one_process_one_and_a_resume_continues_to_the_bit
     one-process keys and shapes; a fresh SlabGasSolver that loaded it and took the
     remaining steps ends in the uninterrupted run's state, to the bit; a one-process
     GasSolver that loaded it ends within the bound of the first test of the slab run
-    (measured: u 1.2e-13 relative)."""
+    (measured: u 6.0e-14, p 8.2e-16 relative)."""
     d, ref, kappa = runs
     for n, scheme, axis, steps, resume in _configs():
         if not resume:
