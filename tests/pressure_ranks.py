@@ -5,9 +5,11 @@ gas cells split over the ranks (granulab.parallel.pressure), and writes on rank 
 ``DIR/result_<name>_<axis>_<ranks>.npz``: the gathered solution, each rank's slab
 solution (its halo included), (iterations, residual) of every rank, the wall times of
 the solve and of update_coefficients, the preconditioner's symmetry dots and the coarse
-operator; before it the same with ``max_iterations = 2`` (``..._capped.npz``: the
-unconverged return) and with block Jacobi alone (``..._bj.npz``, no coarse
-correction)."""
+operator (the defaults: the coarse correction and blocks overlapping by OVERLAP cells);
+before it the same with ``max_iterations = 2`` (``..._capped.npz``: the unconverged
+return), with block Jacobi alone (``..._bj.npz``: no coarse correction, no overlap), with
+the coarse correction on blocks without overlap (``..._coarse.npz``) and with the
+overlapping blocks without the coarse correction (``..._asm.npz``)."""
 from __future__ import annotations
 
 import sys
@@ -21,12 +23,13 @@ from granulab.backend import Backend
 from granulab.cfd import PressureSettings, StaggeredGrid
 from granulab.parallel.cells import CellSlabs
 from granulab.parallel.coarse import COARSE_CELLS
-from granulab.parallel.pressure import DistributedPressureSolver
+from granulab.parallel.pressure import OVERLAP, DistributedPressureSolver
 
 BE = Backend("cpu", np, 1)
 
 
-def solve(system: dict, axis: int, comm, max_iterations: int, coarse_cells: int):
+def solve(system: dict, axis: int, comm, max_iterations: int, coarse_cells: int,
+          overlap: int):
     """(slabs, solver, slab solution, iterations, residual, wall seconds of the solve and
     of update_coefficients) on this rank."""
     grid = StaggeredGrid(tuple(int(v) for v in system["shape"]), tuple(system["spacing"]),
@@ -37,7 +40,8 @@ def solve(system: dict, axis: int, comm, max_iterations: int, coarse_cells: int)
                                 max_iterations=max_iterations)
     ps = DistributedPressureSolver(slabs, comm, slabs.scatter(system["active"], r), BE,
                                    settings, slabs.scatter(system["G"], r),
-                                   bool(system["singular"]), coarse_cells=coarse_cells)
+                                   bool(system["singular"]), coarse_cells=coarse_cells,
+                                   overlap=overlap)
     comm.Barrier()
     t0 = time.perf_counter()
     ps.update_coefficients()
@@ -73,14 +77,18 @@ def main(d: Path) -> None:
     for path in sorted(d.glob("system_*.npz")):
         system = dict(np.load(path))
         for axis in system["axes"]:
-            # the first one warms the kernels up; "_bj": block Jacobi alone
-            for max_it, coarse, tag in ((2, COARSE_CELLS, "_capped"), (300, 0, "_bj"),
-                                        (300, COARSE_CELLS, "")):
-                slabs, ps, x, it, res, wall = solve(system, int(axis), comm, max_it, coarse)
+            # the first one warms the kernels up
+            for max_it, coarse, overlap, tag in (
+                    (2, COARSE_CELLS, OVERLAP, "_capped"), (300, 0, 0, "_bj"),
+                    (300, COARSE_CELLS, 0, "_coarse"), (300, 0, OVERLAP, "_asm"),
+                    (300, COARSE_CELLS, OVERLAP, "")):
+                slabs, ps, x, it, res, wall = solve(system, int(axis), comm, max_it, coarse,
+                                                    overlap)
                 extra = {}
-                if ps.coarse is not None and tag == "":
-                    extra = dict(symmetry=symmetry(system, slabs, ps),
-                                 coarse_matrix=ps.coarse.matrix, kept=ps.coarse.kept)
+                if tag in ("", "_asm"):
+                    extra["symmetry"] = symmetry(system, slabs, ps)
+                if tag == "":
+                    extra.update(coarse_matrix=ps.coarse.matrix, kept=ps.coarse.kept)
                 parts = comm.gather(x, root=0)
                 stops = comm.gather((it, res), root=0)
                 walls = comm.gather(wall, root=0)

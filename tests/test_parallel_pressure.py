@@ -9,7 +9,8 @@ board, a solid block across the cuts; 7 x 4 x 23 cells: neither 23 nor 7 divisib
 3 ranks) and a closed box (walls only: singular, its right-hand side incompatible through
 a change of ε).  The one-process PressureSolver solves them here; tests/pressure_ranks.py
 solves them under ``mpiexec -n 2`` and ``-n 3`` (one module fixture, each launch once),
-cut along z and along x.  The one-process pieces (slabs, sub-grids, scatter / gather,
+cut along z and along x, with block Jacobi, the coarse correction, the overlapping
+blocks (additive Schwarz) and both (the default).  The one-process pieces (slabs, sub-grids, scatter / gather,
 the slab operator, the block-Jacobi preconditioner's symmetry) need no MPI."""
 from __future__ import annotations
 
@@ -27,7 +28,8 @@ from granulab.cfd import (CFDInputError, GasModel, GasSolver, InletZone, Outlet,
 from granulab.cfd.stencil import FLUID
 from granulab.parallel.cells import CellSlabs, bounds_from_cuts, even_bounds
 from granulab.parallel.coarse import COARSE_CELLS, coarse_blocks, coarse_inverse, colour_moduli
-from granulab.parallel.pressure import owned_active
+from granulab.parallel.pressure import OVERLAP
+from granulab.parallel.schwarz import check_overlap
 
 BE = Backend("cpu", np, 1)
 TOL = 1e-10
@@ -110,36 +112,46 @@ def _reference(grid, G, active, b, singular):
                 ps=ps)
 
 
-def _block_jacobi(grid, G, active, slabs):
-    """M(v): the block-Jacobi preconditioner without MPI, each slab's PressureSolver
-    V-cycle on its principal block (what DistributedPressureSolver applies on its rank),
-    for a global padded v; zero outside the active cells."""
-    blocks = []
+def _block_jacobi(grid, G, active, slabs, overlap=0):
+    """M(v) without MPI, for a global padded v, zero outside the active cells: block Jacobi
+    (``overlap`` 0: each slab's PressureSolver V-cycle on its principal block, what
+    DistributedPressureSolver applies on its rank) or symmetric additive Schwarz (each
+    slab widened by ``overlap`` cells, CellSlabs.scatter of the global G and active with
+    the widened padding cleared, the widened blocks' values added into the global cells:
+    what parallel/schwarz.py applies, written out independently of its exchanges)."""
+    blocks, axis = [], slabs.axis
     for r in range(slabs.n_ranks):
-        ps = PressureSolver(slabs.subgrid(r), owned_active(slabs, r, slabs.scatter(active, r)),
-                            BE, PressureSettings(), slabs.scatter(G, r), False)
+        sub = slabs.subgrid(r, overlap)
+        act = np.array(slabs.scatter(active, r, overlap)).reshape(sub.padded_shape)
+        for index in (0, sub.shape[axis] + 1):
+            np.moveaxis(act, axis, 0)[index] = 0
+        ps = PressureSolver(sub, act.ravel(), BE, PressureSettings(),
+                            slabs.scatter(G, r, overlap), False)
         ps.update_coefficients()
         blocks.append(ps)
 
     def M(v):
-        parts = []
+        out = np.zeros(grid.n_padded)
+        cut = np.moveaxis(out.reshape(grid.padded_shape), axis, 0)
         for r, ps in enumerate(blocks):
-            ps.r[...] = slabs.scatter(v, r)
+            ps.r[...] = slabs.scatter(v, r, overlap)
             ps._precondition()
-            parts.append(ps.z.copy())
-        return slabs.gather(parts) * active
+            lo, hi = slabs.extent(r, overlap)
+            cut[lo + 1:hi + 1] += np.moveaxis(ps.z.reshape(ps.grid.padded_shape), axis, 0)[1:-1]
+        return out * active
 
     return blocks, M
 
 
-def _preconditioners(s, slabs):
-    """(block Jacobi B, the two-level M = Q + (I - Q A) B (I - A Q), the Galerkin coarse
-    operator A_c = Pᵀ A P) of system ``s`` on ``slabs``, dense NumPy over the active
-    cells: B from :func:`_block_jacobi`, P piecewise constant on the aggregates of
+def _preconditioners(s, slabs, overlap=0):
+    """(the block preconditioner B, the two-level M = Q + (I - Q A) B (I - A Q), the
+    Galerkin coarse operator A_c = Pᵀ A P) of system ``s`` on ``slabs``, dense NumPy over
+    the active cells: B from :func:`_block_jacobi` (blocks overlapping by ``overlap``
+    cells), P piecewise constant on the aggregates of
     parallel/coarse.py, Q = P A_c⁺ Pᵀ -- what DistributedPressureSolver applies, written
     out independently of it."""
     A, idx, grid = s["ref"]["A"], np.flatnonzero(s["active"]), s["grid"]
-    _, M_full = _block_jacobi(grid, s["G"], s["active"], slabs)
+    _, M_full = _block_jacobi(grid, s["G"], s["active"], slabs, overlap)
     full = np.zeros(grid.n_padded)
 
     def B(v):
@@ -162,13 +174,14 @@ def _preconditioners(s, slabs):
     return B, two_level, Ac
 
 
-def _preconditioners_of(s, axis, n):
-    """:func:`_preconditioners` of system ``s`` on ``n`` even slabs along ``axis``, built
-    once per module (kept in ``s``)."""
+def _preconditioners_of(s, axis, n, overlap=0):
+    """:func:`_preconditioners` of system ``s`` on ``n`` even slabs along ``axis``
+    overlapping by ``overlap``, built once per module (kept in ``s``)."""
     cache = s.setdefault("preconditioners", {})
-    if (axis, n) not in cache:
-        cache[axis, n] = _preconditioners(s, CellSlabs.even(s["grid"], axis, n))
-    return cache[axis, n]
+    if (axis, n, overlap) not in cache:
+        cache[axis, n, overlap] = _preconditioners(s, CellSlabs.even(s["grid"], axis, n),
+                                                   overlap)
+    return cache[axis, n, overlap]
 
 
 def _pcg_iterations(s, M, tol=TOL):
@@ -243,7 +256,9 @@ def test_the_ranks_solve_agrees_with_one_process(systems):
     are 23 / 26, 30 / 35, 15 / 20; with exact block inverses instead of the V-cycles
     20 / 25, 29 / 34, 12 / 18: the growth with the ranks is block Jacobi's (no coupling
     between the slabs but through the Krylov iteration), not the V-cycle's.
-    With the coarse correction: see :func:`test_the_coarse_correction`."""
+    With the coarse correction: see :func:`test_the_coarse_correction`; with the
+    overlapping blocks (alone, "_asm", and the default, coarse-corrected, ""):
+    :func:`test_the_overlapping_blocks`."""
     d, out = systems
     for name, s in out.items():
         ref = s["ref"]
@@ -253,8 +268,10 @@ def test_the_ranks_solve_agrees_with_one_process(systems):
             x1 = _zero_mean(x1, s["active"])
         for axis in s["axes"]:
             for n in RANKS:
-                B, two_level, _ = _preconditioners_of(s, axis, n)
-                for tag, M in (("_bj", B), ("", two_level)):
+                for tag, overlap, coarse in (("_bj", 0, False), ("_coarse", 0, True),
+                                             ("_asm", OVERLAP, False), ("", OVERLAP, True)):
+                    B, two_level, _ = _preconditioners_of(s, axis, n, overlap)
+                    M = two_level if coarse else B
                     res = _results(d, name, axis, n, tag)
                     stops = res["stops"]
                     assert np.all(stops == stops[0]), (name, axis, n, tag, stops)
@@ -277,10 +294,9 @@ def test_the_ranks_solve_agrees_with_one_process(systems):
 
 def test_the_coarse_correction(systems):
     """The two-level preconditioner (parallel/coarse.py, parallel/pressure.py) on 2 and 3
-    ranks: the coarse operator the ranks probe is the Galerkin Pᵀ A P (dense, NumPy) to
-    1e-12 relative; the preconditioner is symmetric, r2·M r1 = r1·M r2 to 1e-12
-    relative, and positive; the iterations are fewer than block Jacobi's alone and at
-    most MARGIN (2) times the one-process multigrid PCG's.
+    ranks, blocks without overlap: the coarse operator the ranks probe is the Galerkin
+    Pᵀ A P (dense, NumPy) to 1e-12 relative; the iterations are fewer than block
+    Jacobi's alone and at most MARGIN (2) times the one-process multigrid PCG's.
     Measured (2 / 3 ranks, coarse space 94 aggregates of 2 x 2 x 2 cells on the bed,
     42 on the closed box; one process in brackets, block Jacobi alone in braces):
     bed z 16 / 17 (10) {23 / 26}, bed x 20 / 17 (10) {29 / 35}, closed z 12 / 14 (7)
@@ -289,7 +305,8 @@ def test_the_coarse_correction(systems):
     PCG with the same dense M gives the same counts; with 12 / 8 aggregates
     (coarse_cells 16) 20 / 22, 24 / 27, 15 / 17.  Solution differences 2.2e-12 ..
     1.6e-11 (bounds 1.4e-9 .. 2.9e-9), true residuals 2.2e-11 .. 8.9e-11; symmetry
-    0 .. 2.1e-15 relative; probed A_c to 2.8e-16 relative."""
+    (:func:`test_the_overlapping_blocks`) 0 .. 2.1e-15 relative; probed A_c to 2.8e-16
+    relative."""
     d, out = systems
     for name, s in out.items():
         ref = s["ref"]
@@ -299,11 +316,50 @@ def test_the_coarse_correction(systems):
                 _, _, Ac = _preconditioners_of(s, axis, n)
                 scale = np.abs(Ac).max()
                 assert np.abs(res["coarse_matrix"] - Ac).max() <= 1e-12 * scale, (name, axis, n)
-                a, c, p1, p2 = res["symmetry"]
-                assert abs(a - c) <= 1e-12 * abs(a) and p1 > 0 and p2 > 0, (name, axis, n, a, c)
-                it = int(res["stops"][0, 0])
+                it = int(_results(d, name, axis, n, "_coarse")["stops"][0, 0])
                 assert it <= MARGIN * ref["it"], (name, axis, n, it, ref["it"])
                 assert it < int(_results(d, name, axis, n, "_bj")["stops"][0, 0])
+
+
+def test_the_overlapping_blocks(systems):
+    """The blocks widened by OVERLAP (2) cells (symmetric additive Schwarz,
+    parallel/schwarz.py), alone and with the coarse correction (the default), on 2 and 3
+    ranks: the preconditioner is symmetric, r2·M r1 = r1·M r2 to 1e-12 relative, and
+    positive; alone and with the coarse correction it takes fewer iterations than block
+    Jacobi (the iteration counts and the solutions:
+    :func:`test_the_ranks_solve_agrees_with_one_process`, which checks them against
+    textbook PCG with the dense M written out independently).  overlap beyond the fewest
+    cells of a slab is refused.
+    Measured (2 / 3 ranks; block Jacobi alone, coarse-corrected without overlap in
+    braces): overlap alone bed z 16 / 19 {23 / 26}, bed x 20 / 23 {29 / 35}, closed z
+    13 / 16 {15 / 20}; with the coarse correction 16 / 16 {16 / 17}, 18 / 19 {20 / 17},
+    11 / 13 {12 / 14}.  Overlap 1: alone 17 / 20, 22 / 25, 13 / 17, with the coarse
+    correction 14 / 16, 16 / 21, 14 / 15.  Overlap alone removes a fifth to a third of
+    block Jacobi's iterations; with the coarse correction, on these tiny systems (slabs
+    of 2 .. 12 cells along the cut, aggregates of 2 cells) it gains on some and loses on
+    others (the real grids, where it gains everywhere: benchmarks/README.md).  Solution
+    differences 2.2e-12 .. 2.5e-11 (bounds 1.0e-9 .. 2.6e-9), true residuals 7.7e-12 ..
+    6.7e-11; symmetry 1.7e-16 .. 2.2e-15 relative.  overlap 0 reproduces the solver
+    before the overlap to the bit (checked once against main 6899cd8's driver: the same
+    x, slab parts and stops for block Jacobi and the coarse correction)."""
+    d, out = systems
+    for name, s in out.items():
+        for axis in s["axes"]:
+            for n in RANKS:
+                for tag in ("_asm", ""):
+                    res = _results(d, name, axis, n, tag)
+                    a, c, p1, p2 = res["symmetry"]
+                    assert abs(a - c) <= 1e-12 * abs(a) and p1 > 0 and p2 > 0, (name, axis, n,
+                                                                               tag, a, c)
+                it = int(_results(d, name, axis, n)["stops"][0, 0])
+                asm = int(_results(d, name, axis, n, "_asm")["stops"][0, 0])
+                bj = int(_results(d, name, axis, n, "_bj")["stops"][0, 0])
+                assert it < bj and asm < bj, (name, axis, n, it, asm, bj)
+    slabs = CellSlabs.from_counts(out["bed"]["grid"], 2, [3, 20])
+    assert check_overlap(slabs, 3) == 3
+    for bad in (4, -1):
+        with pytest.raises(CFDInputError, match=r"pressure\.overlap.*0 \.\. 3"):
+            check_overlap(slabs, bad)
 
 
 def test_the_ranks_halos_and_the_unconverged_stop(systems):

@@ -9,7 +9,7 @@ its vectors on the slabs of :mod:`.cells`.
 * Dot products: each rank's share over its owned cells, added in rank order on every
   rank (:func:`~.gas.rank_ordered_sum`), so every rank has the same bits of every CG
   scalar and takes the same iterations and the same stop.
-* Preconditioner: block Jacobi, M = blockdiag(M_rr), M_rr one multigrid V-cycle
+* Preconditioner (``overlap`` 0): block Jacobi, M = blockdiag(M_rr), M_rr one multigrid V-cycle
   (PressureSolver's) for the slab's principal block A_rr of A: the slab sub-grid with the
   cut faces' conductance kept and ghost value 0 (the V-cycle's padding stays 0), i.e. the
   rows and columns of the slab's cells of A.  A_rr is symmetric positive definite even
@@ -36,6 +36,19 @@ its vectors on the slabs of :mod:`.cells`.
   a dense n_c² product each); A_c is probed once per :meth:`update_coefficients` (27
   operator applications).  The deflated A-DEF2 form would save one operator
   application but is not symmetric for every starting guess.
+* Overlap (``overlap`` > 0; :data:`OVERLAP` the default; :mod:`.schwarz`): each rank's
+  block widened by ``overlap`` cells on its cut sides (the principal block of A on the
+  widened cells, the faces past them Dirichlet with ghost 0), B = Σ_i R_iᵀ V_i R_i the
+  symmetric additive Schwarz preconditioner (the neighbours' contributions in the
+  overlap added into the owner's cells): symmetric positive definite, so PCG and the
+  balancing form above stay valid.  Cost per application over block Jacobi: two
+  exchanges of ``overlap`` (+1) layers and the V-cycle on 2 ``overlap`` more layers.
+  Measured (benchmarks/README.md, "Overlapping blocks of the distributed pressure
+  solve"): on borner_top_spray's 65 892 cells cut along z, tolerance 1e-6, the
+  coarse-corrected solve takes 21 / 28 / 26 iterations on 2 / 3 / 4 ranks without
+  overlap, 17 / 21 / 20 with 1 cell, 15 / 19 / 18 with 2 (one process 9); so 2 is the
+  default.  ``overlap`` 0 is block Jacobi, the arithmetic of the solver before the
+  overlap, to the bit.
 * Singular (all-Neumann) systems: the right-hand side and each preconditioned residual
   are projected onto zero mean over all ranks' active cells (the sum in rank order);
   the coarse solve uses A_c's pseudo-inverse (:func:`.coarse.coarse_inverse`).
@@ -54,6 +67,12 @@ from ..cfd.pressure import PressureSettings, PressureSolver, axpby_mask
 from .cells import CellHalo, CellSlabs
 from .coarse import COARSE_CELLS, CoarseSpace
 from .gas import rank_ordered_sum
+from .schwarz import SchwarzBlock, check_overlap
+
+#: default overlap of the preconditioner's blocks [cells] (module docstring;
+#: benchmarks/README.md, "Overlapping blocks of the distributed pressure solve"); at
+#: most MIN_CELLS (parallel/cells.py), so any slabs take it
+OVERLAP = 2
 
 
 def owned_active(slabs: CellSlabs, rank: int, active) -> np.ndarray:
@@ -68,7 +87,8 @@ def owned_active(slabs: CellSlabs, rank: int, active) -> np.ndarray:
 
 class DistributedPressureSolver(PressureSolver):
     """PCG over the ranks of ``comm`` (slab ``comm.Get_rank()`` of ``slabs``), block
-    Jacobi preconditioned with a global coarse correction (module docstring).
+    preconditioned (overlapping blocks: additive Schwarz) with a global coarse
+    correction (module docstring).
 
     ``active`` (host, the slab's padded layout, int8/bool) marks the unknowns of the
     slab (its cut-axis padding is ignored, :func:`owned_active`: those cells are the
@@ -78,13 +98,16 @@ class DistributedPressureSolver(PressureSolver):
     :meth:`solve` and :meth:`apply_operator` are slab arrays; the solution's padding
     along the cut axis is filled with the neighbours' values on return.
     ``coarse_cells``: the most aggregates of the coarse correction (:mod:`.coarse`);
-    0: block Jacobi alone.
+    0: block Jacobi alone.  ``overlap``: the cells by which each rank's block is widened
+    on its cut sides (symmetric additive Schwarz, :mod:`.schwarz`); 0: the slab's own
+    block (block Jacobi); no effect on one rank.
     """
 
     def __init__(self, slabs: CellSlabs, comm, active: np.ndarray, backend,
                  settings: PressureSettings, conductance, singular: bool,
-                 coarse_cells: int = COARSE_CELLS):
+                 coarse_cells: int = COARSE_CELLS, overlap: int = OVERLAP):
         rank = comm.Get_rank()
+        overlap = check_overlap(slabs, overlap) if slabs.n_ranks > 1 else 0
         own = owned_active(slabs, rank, active)
         super().__init__(slabs.subgrid(rank), own, backend, settings, conductance, singular)
         self.slabs = slabs
@@ -99,13 +122,20 @@ class DistributedPressureSolver(PressureSolver):
         #: the coarse space (None: block Jacobi alone)
         self.coarse = (CoarseSpace(slabs, comm, own, backend, int(coarse_cells), singular)
                        if int(coarse_cells) > 0 else None)
+        #: the overlapping block (None: the slab's own block, its V-cycle this solver's)
+        self.schwarz = (SchwarzBlock(slabs, comm, own, backend, settings, conductance, overlap)
+                        if overlap > 0 else None)
         xp = backend.xp
         self._w = xp.zeros(self.grid.n_padded) if self.coarse else None
         self._t = xp.zeros(self.grid.n_padded) if self.coarse else None
 
     def update_coefficients(self) -> None:
-        """The V-cycles' coarse conductances and the coarse operator (collective)."""
-        super().update_coefficients()
+        """The V-cycles' coarse conductances (the overlapping block's: its widened G
+        first) and the coarse operator (collective)."""
+        if self.schwarz is None:
+            super().update_coefficients()
+        elif self.settings.preconditioner == "multigrid":
+            self.schwarz.update()
         if self.coarse is not None:
             self.coarse.assemble(self.apply_operator, self.grid.n_padded)
 
@@ -115,25 +145,33 @@ class DistributedPressureSolver(PressureSolver):
         axpby_mask(self.backend, out.size, y=out, a=1.0, x=self.r, b=-1.0, mask=self.mask,
                    c=0.0)
 
+    def _block(self, v) -> None:
+        """z = B v: the blocks' V-cycles (the overlapping ones where there are)."""
+        if self.settings.preconditioner == "none":
+            self.backend.xp.copyto(self.z, v)
+        elif self.schwarz is not None:
+            self.schwarz.apply(v, self.z)
+        else:
+            fine = self.levels[0]
+            fine.b = v
+            self.z.fill(0.0)
+            self._vcycle(0)
+            fine.b = self.r
+
     def _precondition(self) -> None:
-        """z = M⁻¹ r: block Jacobi B, with the coarse correction the balancing form
-        (module docstring) as coarse, smooth, coarse."""
+        """z = M⁻¹ r: the block preconditioner B, with the coarse correction the
+        balancing form (module docstring) as coarse, smooth, coarse."""
         if self.coarse is None:
-            super()._precondition()
+            if self.schwarz is None:
+                super()._precondition()
+            else:
+                self._block(self.r)
             return
-        xp = self.backend.xp
         w, t, z = self._w, self._t, self.z
         w.fill(0.0)
         self.coarse.add_solve(self.r, w)               # w = Q r
         self._residual_of(w, t)                        # t = r - A w
-        if self.settings.preconditioner == "none":
-            xp.copyto(z, t)
-        else:
-            fine = self.levels[0]
-            fine.b = t
-            z.fill(0.0)
-            self._vcycle(0)                            # z = B t
-            fine.b = self.r
+        self._block(t)                                 # z = B t
         axpby_mask(self.backend, z.size, y=z, a=1.0, x=w, b=1.0, mask=self.mask, c=0.0)
         self._residual_of(z, t)                        # t = r - A z
         self.coarse.add_solve(t, z)                    # z += Q t
