@@ -107,7 +107,9 @@ class DistributedPressureSolver(PressureSolver):
                  settings: PressureSettings, conductance, singular: bool,
                  coarse_cells: int = COARSE_CELLS, overlap: int = OVERLAP):
         rank = comm.Get_rank()
-        overlap = check_overlap(slabs, overlap) if slabs.n_ranks > 1 else 0
+        overlap = check_overlap(slabs, overlap)
+        if slabs.n_ranks == 1:
+            overlap = 0   # one slab: no cut, nothing to overlap
         own = owned_active(slabs, rank, active)
         super().__init__(slabs.subgrid(rank), own, backend, settings, conductance, singular)
         self.slabs = slabs
