@@ -47,7 +47,8 @@ its vectors on the slabs of :mod:`.cells`.
   solve"): on borner_top_spray's 65 892 cells cut along z, tolerance 1e-6, the
   coarse-corrected solve takes 21 / 28 / 26 iterations on 2 / 3 / 4 ranks without
   overlap, 17 / 21 / 20 with 1 cell, 15 / 19 / 18 with 2 (one process 9); so 2 is the
-  default.  ``overlap`` 0 is block Jacobi, the arithmetic of the solver before the
+  default (for the iterations: the wall times per solve, under load on 2 cores, tied
+  with 1's).  ``overlap`` 0 is block Jacobi, the arithmetic of the solver before the
   overlap, to the bit.
 * Singular (all-Neumann) systems: the right-hand side and each preconditioned residual
   are projected onto zero mean over all ranks' active cells (the sum in rank order);
