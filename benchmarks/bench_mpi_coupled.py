@@ -5,7 +5,8 @@
 A packed bed of 1 mm glass beads with gas flowing up through it below minimum
 fluidisation, ``--per-rank`` layers of a 24 x 6 lattice per rank (the bed and the gas
 column growing in height with the ranks, the footprint fixed), ``--cells`` gas cells
-along z per rank (16 x 4 across), one gas step every ``substeps`` DEM steps, z slabs;
+along z per rank (16 x 4 across; ``--scale`` multiplies the footprint and the cells
+across), one gas step every ``substeps`` DEM steps, z slabs;
 one numba thread per rank.  The case runs through ``ParallelSimulation.run`` itself; the
 timed part is the steps after ``--warmup`` (the DEM step and the coupling exchange with
 its gas step, each timed; the ghost exchange and rebuilds from the DEM layer's timers).
@@ -69,7 +70,7 @@ name = "bed"
 material = "glass"
 file = "{csv}"
 [gas]
-cells = [16, 4, {nz}]
+cells = [{cx}, {cy}, {nz}]
 [[gas.boundaries]]
 type = "inlet"
 name = "bottom"
@@ -92,11 +93,14 @@ gas = "{gas}"
 
 
 def write_case(d: Path, ranks: int, layers: int, cells: int, substeps: int, steps: int,
-               gas: str) -> Path:
+               gas: str, scale: int = 1) -> Path:
+    """The case of ``ranks`` ranks: ``scale`` times the footprint (lattice and cells
+    across) in x and y."""
     import numpy as np
 
     nz = layers * ranks
-    i, j, k = np.meshgrid(np.arange(NX), np.arange(NY), np.arange(nz), indexing="ij")
+    nx, ny = NX * scale, NY * scale
+    i, j, k = np.meshgrid(np.arange(nx), np.arange(ny), np.arange(nz), indexing="ij")
     pos = np.stack([i.ravel(), j.ravel(), k.ravel()], axis=1) * PITCH + 0.5 * PITCH
     pos[:, 0] += 0.5 * PITCH * (k.ravel() % 2)  # staggered layers
     lines = ["x,y,z,diameter"] + [",".join(repr(float(a)) for a in (*p, D)) for p in pos]
@@ -104,9 +108,9 @@ def write_case(d: Path, ranks: int, layers: int, cells: int, substeps: int, step
     csv.write_text("\n".join(lines) + "\n")
     lz = (layers + 4) * PITCH * ranks
     case = d / "case.toml"
-    case.write_text(CASE.format(end=repr((steps + 1) * 1.25e-5), lx=repr((NX + 0.6) * PITCH),
-                                ly=repr(NY * PITCH), lz=repr(lz), csv=csv, nz=cells * ranks,
-                                substeps=substeps, gas=gas))
+    case.write_text(CASE.format(end=repr((steps + 1) * 1.25e-5), lx=repr((nx + 0.6) * PITCH),
+                                ly=repr(ny * PITCH), lz=repr(lz), csv=csv, nz=cells * ranks,
+                                cx=16 * scale, cy=4 * scale, substeps=substeps, gas=gas))
     return case
 
 
@@ -165,6 +169,7 @@ def main() -> None:
     ap.add_argument("--layers", type=int, default=20, help="lattice layers per rank")
     ap.add_argument("--cells", type=int, default=16, help="gas cells along z per rank")
     ap.add_argument("--substeps", type=int, default=10)
+    ap.add_argument("--scale", type=int, default=1, help="footprint (lattice, cells across) x this")
     ap.add_argument("--steps", type=int, default=400)
     ap.add_argument("--warmup", type=int, default=40)
     ap.add_argument("--ranks", type=int, nargs="+", default=[1, 2])
@@ -180,6 +185,8 @@ def main() -> None:
                PYTHONPATH=str(SRC) + os.pathsep + os.environ.get("PYTHONPATH", ""))
     cores = os.cpu_count() or 1
     out = {"benchmark": "mpi_weak_scaling_coupled_bed", "layers_per_rank": a.layers,
+           "scale": a.scale, "particles_per_rank": NX * NY * a.scale ** 2 * a.layers,
+           "gas_cells_per_rank": 64 * a.scale ** 2 * a.cells,
            "gas_cells_z_per_rank": a.cells, "substeps": a.substeps, "steps": a.steps,
            "warmup": a.warmup, "cores": cores, "load_average_before": os.getloadavg()[0],
            "runs": []}
@@ -189,7 +196,7 @@ def main() -> None:
             for gas in modes:
                 with tempfile.TemporaryDirectory() as tmp:
                     case = write_case(Path(tmp), n, a.layers, a.cells, a.substeps,
-                                      a.steps + a.warmup, gas)
+                                      a.steps + a.warmup, gas, a.scale)
                     cmd = [*launcher(), "-n", str(n), sys.executable, __file__, "--worker",
                            str(case), "--warmup", str(a.warmup)]
                     p = subprocess.run(cmd, env=env, capture_output=True, text=True, cwd=tmp)

@@ -6,6 +6,7 @@ module fixture runs each launch mode once (CI time)."""
 from __future__ import annotations
 
 import json
+import math
 import shutil
 from pathlib import Path
 
@@ -80,7 +81,8 @@ def droplet_case(d: Path) -> Path:
 def sprayed(tmp_path_factory):
     """The droplet case to 0.0025 s (200 steps) on one process; to 0.00375 s on 2 ranks
     (a checkpoint at 0.0025 s on the way; exact conservation asserts at every rebuild);
-    and that 2-rank run cut at its checkpoint at 0.0025 s and resumed on 2 ranks."""
+    and that 2-rank run cut at its checkpoint at 0.0025 s and resumed on 2 ranks; and to
+    0.0025 s on 2 ranks with the gas cells split (``[parallel] gas = "slabs"``)."""
     d = tmp_path_factory.mktemp("droplets")
     case = droplet_case(d)
     _serial(d, "run", str(case), "--out", str(d / "serial"), "--until", "0.0025")
@@ -93,6 +95,11 @@ def sprayed(tmp_path_factory):
     for path in (p for step, p in list_checkpoints(cut) if step > 200):
         Path(path).unlink()
     _mpi(d, "run", "--resume", str(cut), "--until", END)
+    slabs = d / "slabs.toml"
+    text = case.read_text().replace("check = true", 'check = true\ngas = "slabs"', 1)
+    assert 'gas = "slabs"' in text
+    slabs.write_text(text)
+    _mpi(d, "run", str(slabs), "--out", str(d / "slabs"), "--until", "0.0025")
     return d
 
 
@@ -159,6 +166,39 @@ def test_droplets_under_mpi_match_the_single_process_run(sprayed):
     for key in ("in_sprayed", "out_on_walls", "out_lost", "stock_airborne"):
         assert ls[key][-1] == lp[key][k] > 0, key
     assert lp["stock_on_particles"][k] == pytest.approx(ls["stock_on_particles"][-1], rel=1e-14)
+
+
+def test_droplets_on_gas_slabs(sprayed):
+    """The gas cells split over the 2 ranks (8 cells along x: slabs of 4 and 4 at the
+    count median moved to a cell edge): every rank flies every droplet through the whole
+    grid's cell velocities, gathered once per gas step (parallel/slabcoupling.py).  The
+    pressure solves stop at other iterates than one process's within the case's 1e-6
+    tolerance, so the gas the droplets fly through differs at that level, not at
+    round-off.  Measured against one process after 200 steps: the same droplet events
+    (fate, particle, nozzle: 84 on particles, 84 on walls, 198 left), removal times
+    8.5e-13 s and positions 7.1e-12 m apart, every particle's liquid equal to the bit
+    (positions 8.7e-13 m apart), the liquid ledger closing to 3e-18; asserted: the same
+    events and liquid, times and positions within 1e-9 (s, m), the ledger 1e-12."""
+    d = sprayed
+    cs, s = _state(d / "serial")
+    cp, p = _state(d / "slabs")
+    info = json.loads((d / "slabs" / "parallel.json").read_text())
+    assert info["gas"] == "slabs" and info["gas_bounds"][-1] == 8
+    assert cp.time == pytest.approx(0.0025, abs=1e-12)
+    assert np.array_equal(s["pid"], p["pid"]) and np.array_equal(s["mass"], p["mass"])
+    assert np.array_equal(s["liquid"], p["liquid"]) and np.array_equal(s["spray"], p["spray"])
+    es, ep = _events(d / "serial"), _events(d / "slabs")
+    for k in ("fate", "pid", "wall", "nozzle", "t_born"):
+        assert np.array_equal(es[k], ep[k]), k
+    assert np.all(np.bincount(ep["fate"], minlength=3) > 20)
+    assert np.max(np.abs(es["t_removed"] - ep["t_removed"])) < 1e-9
+    assert np.max(np.abs(es["x"] - ep["x"])) < 1e-9
+    m_d = 1000.0 * math.pi / 6.0 * 5e-5 ** 3
+    hits = int(np.count_nonzero(ep["fate"] == 0))
+    assert float(np.sum(p["spray"][:, 1])) == hits
+    assert math.fsum(p["spray"][:, 0]) == pytest.approx(hits * m_d, rel=1e-12)
+    led = _series(d / "slabs", "ledger_liquid")
+    assert np.max(led["relative_residual"]) < 1e-12
 
 
 def test_droplet_ledger_and_particles_conserved_across_migrations(sprayed):

@@ -13,7 +13,6 @@ import csv
 import json
 import math
 import subprocess
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -127,20 +126,3 @@ def test_slab_gas_run_resumes_to_the_bit(slab_runs):
         if k.startswith("gas_"):
             assert np.array_equal(np.asarray(ca.arrays[k]), np.asarray(cb.arrays[k])), k
     assert (slab_runs / "slabs" / "stats.csv").read_text() == (slab_runs / "stop" / "stats.csv").read_text()
-
-
-def test_slab_gas_refuses_what_it_does_not_run_yet(tmp_path):
-    """The droplet spray with gas = "slabs": a CaseError (exit code 2 from the CLI)
-    naming the key and what is allowed, before anything is built or written."""
-    from granulab.config import load_case
-    from granulab.config.schema import ParallelSettings
-    from granulab.errors import CaseError
-    from granulab.parallel.simulation import ParallelSimulation
-    from test_parallel import SelfComm
-
-    src = Path(__file__).resolve().parents[1] / "src" / "granulab" / "cases"
-    case = load_case(src / "top_spray" / "borner_top_spray_2umf.toml")
-    case.parallel = ParallelSettings(gas="slabs")
-    with pytest.raises(CaseError, match=r"parallel.gas.*droplet.*replicated"):
-        ParallelSimulation(case, out_dir=tmp_path / "out", comm=SelfComm())
-    assert not (tmp_path / "out").exists()

@@ -64,7 +64,9 @@ def heated(tmp_path_factory):
     _serial(root, "run", str(case), "--out", str(root / "serial"))
     _mpi(root, "run", str(case), "--out", str(root / "par"))
     slabs = root / "slabs.toml"
-    slabs.write_text(case.read_text().replace("check = true\n", 'check = true\ngas = "slabs"\n'))
+    text = case.read_text().replace("check = true", 'check = true\ngas = "slabs"', 1)
+    assert 'gas = "slabs"' in text
+    slabs.write_text(text)
     _mpi(root, "run", str(slabs), "--out", str(root / "slabs"))
     return root
 

@@ -370,8 +370,8 @@ class ParallelSettings(Strict):
                         "rebuild (an allgather of the owned arrays: for debugging)")
     gas: Literal["replicated", "slabs"] = Field(
         "replicated", description="the gas cells: \"replicated\" (every rank steps the whole gas grid) or "
-        "\"slabs\" (each rank steps its slab of cells, the particle slabs' cuts moved to the cell edges; "
-        "not yet with [thermal] or the droplet spray)")
+        "\"slabs\" (each rank steps its slab of cells, the particle slabs' cuts moved to the cell edges, "
+        "the gas moving with them; docs/parallel.md)")
 
 
 class Case(Strict):

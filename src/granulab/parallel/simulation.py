@@ -42,7 +42,6 @@ from pathlib import Path
 
 import numpy as np
 
-from ..config import Case, load_case
 from ..io import atomic_write_text
 from ..simulation import RunSummary, Simulation
 from .decomposition import AXES
@@ -72,9 +71,6 @@ class ParallelSimulation(Simulation):
         self.comm = comm
         self.rank = comm.Get_rank()
         self._stop_flag = False
-        if not isinstance(case, Case):
-            case = load_case(case)
-        self._check_slab_gas(case)
         super().__init__(case, out_dir=out_dir, device=device, resume=resume)
         spray = self.subsystem("spray")
         par = self.case.parallel or ParallelSettings()
@@ -138,19 +134,6 @@ class ParallelSimulation(Simulation):
         probes = self.subsystem("probes")
         if probes is not None and probes.every:
             probes.after_dem_step = self._sample_probes
-
-    @staticmethod
-    def _check_slab_gas(case) -> None:
-        """``[parallel] gas = "slabs"``: refuse what does not run on the gas slabs yet
-        (before anything is built)."""
-        from ..errors import invalid_key
-
-        if case.parallel is None or case.parallel.gas != "slabs":
-            return
-        if case.spray is not None and case.spray.model == "droplets":
-            raise invalid_key(case.source, "parallel.gas",
-                              "\"slabs\" does not support the droplet spray (spray.model = "
-                              "\"droplets\") yet; allowed here: \"replicated\"", "slabs")
 
     def _sample_probes(self, step: int, time: float) -> None:
         """The probes sample the gathered state on rank 0 (a gather every sample step)."""

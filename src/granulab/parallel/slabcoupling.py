@@ -29,8 +29,8 @@ through the single-process code, so a checkpoint is an ordinary one and resumes 
 number of ranks or on one process.
 
 The thermal subsystem's gas sources and ledgers follow the slabs too (:mod:`.thermal`).
-Not yet with the gas cells split (a clear error, exit code 2): the droplet spray (the
-droplets fly through the whole gas grid).
+The droplet spray flies every droplet on every rank through the whole grid's cell
+velocities, gathered once per gas step (:meth:`SlabCoupler.gas_cells`).
 """
 from __future__ import annotations
 
@@ -160,6 +160,8 @@ class SlabCoupler(CFDDEMCoupler):
         self.listeners: list = []
         self.gas = None
         self._cell_fields = None
+        #: (gas step, (ncell, 3) cell velocity of the whole grid) for the droplets
+        self._global_cells = None
         grid, a = full.gas.grid, solver.axis
         size = comm.Get_size()
         self.min_cells = max(MIN_CELLS, self.overlap + 1)
@@ -217,7 +219,18 @@ class SlabCoupler(CFDDEMCoupler):
         self.gas.load_state_dict(full.gas.state_dict())
         for k in ("next_gas_step", "gas_steps", "d_mean", "last_substeps"):
             setattr(self, k, getattr(full, k))
-        self._cell_fields = None
+        self._cell_fields = self._global_cells = None
 
     def gas_cells(self):
-        raise NotImplementedError("the droplet spray with the gas cells split over ranks")
+        """Collective: the one-process :meth:`CFDDEMCoupler.gas_cells` of the whole grid
+        (the droplet spray: every rank flies all droplets), from the slabs' velocity and
+        gas fraction gathered once per gas step (an allgather of 4 N values)."""
+        g = self.gas
+        if self._global_cells is None or self._global_cells[0] != g.step_count:
+            full, xp = self.full, self.be.xp
+            vel = xp.asarray(g.gather(g.vel))
+            eps = full.gas.grid.interior(xp.asarray(g.gather(g.eps_old)))
+            self._global_cells = (g.step_count, full.fields.velocity(vel, eps))
+        grid = self.full.gas.grid
+        return (self._global_cells[1].reshape(*grid.shape, 3), np.asarray(grid.origin, float),
+                np.asarray(grid.spacing, float))
