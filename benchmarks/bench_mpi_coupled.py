@@ -114,14 +114,25 @@ def write_case(d: Path, ranks: int, layers: int, cells: int, substeps: int, step
     return case
 
 
-def worker(case: str, warmup: int) -> None:
+def worker(case: str, warmup: int, gas: str | None = None, steps: int = 0,
+           out_dir: str | None = None) -> None:
+    """One run under mpiexec: ``case`` a TOML path (the generated bed) or a shipped case
+    name with ``gas`` (the gas mode) and ``steps`` (timed steps after ``warmup``)."""
     from mpi4py import MPI
 
+    from granulab.config import load_case
+    from granulab.config.schema import ParallelSettings
     from granulab.parallel.simulation import ParallelSimulation
 
     comm = MPI.COMM_WORLD
     rank, size = comm.Get_rank(), comm.Get_size()
-    sim = ParallelSimulation(case, out_dir=Path(case).parent / "out", comm=comm)
+    c = load_case(case if Path(case).exists() else SRC / "granulab" / "cases" / f"{case}.toml")
+    if gas is not None:
+        c.parallel = ParallelSettings(gas=gas)
+        c.run.end_time = (warmup + steps + 0.5) * c.run.dt
+        c.run.output_interval = c.run.checkpoint_interval = 1e3
+        c.output.vtk = c.output.report = False
+    sim = ParallelSimulation(c, out_dir=Path(out_dir or Path(case).parent) / "out", comm=comm)
     t = {"dem": 0.0, "gas": 0.0, "cpu": 0.0}
     advance, cp = sim.dem.advance, sim.coupler
     exchange = cp.exchange
@@ -175,16 +186,21 @@ def main() -> None:
     ap.add_argument("--ranks", type=int, nargs="+", default=[1, 2])
     ap.add_argument("--gas", nargs="+", default=["replicated", "slabs"])
     ap.add_argument("--rounds", type=int, default=1, help="series repeated, modes alternating")
+    ap.add_argument("--case", help="a shipped case (e.g. top_spray/borner_top_spray) instead of "
+                    "the generated bed: the same case on every rank count (strong scaling)")
     ap.add_argument("--worker", metavar="CASE")
+    ap.add_argument("--worker-gas")
+    ap.add_argument("--worker-out")
     a = ap.parse_args()
     if a.worker:
-        worker(a.worker, a.warmup)
+        worker(a.worker, a.warmup, a.worker_gas, a.steps, a.worker_out)
         return
     env = dict(os.environ, NUMBA_NUM_THREADS="1", GRANULAB_THREADS="1",
                OMPI_MCA_mpi_yield_when_idle="1",
                PYTHONPATH=str(SRC) + os.pathsep + os.environ.get("PYTHONPATH", ""))
     cores = os.cpu_count() or 1
-    out = {"benchmark": "mpi_weak_scaling_coupled_bed", "layers_per_rank": a.layers,
+    out = {"benchmark": f"mpi_strong_scaling_{a.case}" if a.case else "mpi_weak_scaling_coupled_bed",
+           "layers_per_rank": a.layers,
            "scale": a.scale, "particles_per_rank": NX * NY * a.scale ** 2 * a.layers,
            "gas_cells_per_rank": 64 * a.scale ** 2 * a.cells,
            "gas_cells_z_per_rank": a.cells, "substeps": a.substeps, "steps": a.steps,
@@ -195,10 +211,15 @@ def main() -> None:
             modes = a.gas if rnd % 2 == 0 else a.gas[::-1]
             for gas in modes:
                 with tempfile.TemporaryDirectory() as tmp:
-                    case = write_case(Path(tmp), n, a.layers, a.cells, a.substeps,
-                                      a.steps + a.warmup, gas, a.scale)
-                    cmd = [*launcher(), "-n", str(n), sys.executable, __file__, "--worker",
-                           str(case), "--warmup", str(a.warmup)]
+                    if a.case:
+                        cmd = [*launcher(), "-n", str(n), sys.executable, __file__, "--worker",
+                               a.case, "--worker-gas", gas, "--worker-out", tmp,
+                               "--warmup", str(a.warmup), "--steps", str(a.steps)]
+                    else:
+                        case = write_case(Path(tmp), n, a.layers, a.cells, a.substeps,
+                                          a.steps + a.warmup, gas, a.scale)
+                        cmd = [*launcher(), "-n", str(n), sys.executable, __file__, "--worker",
+                               str(case), "--warmup", str(a.warmup)]
                     p = subprocess.run(cmd, env=env, capture_output=True, text=True, cwd=tmp)
                 line = next((ln for ln in p.stdout.splitlines() if ln.startswith("RESULT ")), None)
                 if line is None:
@@ -214,10 +235,13 @@ def main() -> None:
             if key not in best or r["seconds"] < best[key]["seconds"]:
                 best[key] = r
     out["best"] = []
-    for (gas, _n), r in sorted(best.items()):
+    for (gas, n), r in sorted(best.items()):
         b = best.get((gas, 1))
         row = dict(r)
-        if b is not None:
+        if b is not None and a.case:  # the same case: speed-up t(1) / t(n), efficiency / n
+            row["speedup"] = b["seconds"] / r["seconds"]
+            row["strong_efficiency"] = row["speedup"] / n
+        elif b is not None:           # n times the case: t(1) / t(n)
             row["weak_efficiency"] = b["seconds"] / r["seconds"]
             row["weak_efficiency_cpu"] = b["cpu_seconds"] / r["cpu_seconds"]
         out["best"].append(row)
