@@ -169,8 +169,7 @@ def test_droplets_under_mpi_match_the_single_process_run(sprayed):
 
 
 def test_droplets_on_gas_slabs(sprayed):
-    """The gas cells split over the 2 ranks (8 cells along x: slabs of 4 and 4 at the
-    count median moved to a cell edge): every rank flies every droplet through the whole
+    """The gas cells split over the 2 ranks (8 cells along x: slabs of 4 and 4): every rank flies every droplet through the whole
     grid's cell velocities, gathered once per gas step (parallel/slabcoupling.py).  The
     pressure solves stop at other iterates than one process's within the case's 1e-6
     tolerance, so the gas the droplets fly through differs at that level, not at

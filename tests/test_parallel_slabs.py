@@ -75,7 +75,8 @@ def _rows(d):
 def test_slab_gas_run_conserves_and_moves_the_gas_with_the_cuts(slab_runs):
     """2 ranks, gas on slabs: every particle once, mass and liquid of the start to the
     bit (the run asserted it at every rebuild too, ``check = true``); the gas slabs are
-    the particle slabs (cuts on cell edges) and moved with them."""
+    the particle slabs (cuts on cell edges) and moved with them (measured: 3 placements,
+    bounds [0, 6, 20] at the end, 498 migrations)."""
     info = json.loads((slab_runs / "slabs" / "parallel.json").read_text())
     assert info["gas"] == "slabs" and info["ranks"] == 2
     b = info["gas_bounds"]
@@ -94,9 +95,12 @@ def test_slab_gas_run_conserves_and_moves_the_gas_with_the_cuts(slab_runs):
 def test_slab_gas_run_matches_the_single_process_run(slab_runs):
     """Against one process: the gas state and the particles after 400 steps (10 gas
     steps) and the stats rows.  Not to the bit: the pressure solves differ by their
-    preconditioners (block Jacobi + coarse over the slabs) within the 1e-12 tolerance, the
-    cell sums of the particles' pieces add the ranks' shares in another association, the
-    forces as in tests/test_parallel.py."""
+    preconditioners (overlapping blocks + coarse over the slabs) within the 1e-12
+    tolerance, the cell sums of the particles' pieces add the ranks' shares in another
+    association, the forces as in tests/test_parallel.py.  Measured (relative to each
+    field's maximum): u 2.9e-14, p 1.2e-13, ε 4.4e-16, β 3.5e-14, momentum source
+    3.8e-14; positions 5.5e-16 m, velocities 6.6e-13 m/s; the stats rows equal to their
+    10 digits."""
     cs, fs = _final(slab_runs / "serial")
     cp, fp = _final(slab_runs / "slabs")
     assert cs.time == cp.time == pytest.approx(0.005, abs=1e-12)

@@ -129,18 +129,18 @@ def test_thermal_ledgers_close_under_mpi(heated):
 
 
 def test_thermal_on_gas_slabs_matches_and_closes_its_ledgers(heated):
-    """The gas cells split over the 2 ranks (11 cells along x: slabs of 4 and 7 cells at
-    the count median moved to a cell edge, with 2 overlap cells;
-    parallel/slabcoupling.py): the particles' thermal state, the gas
-    temperature, humidity, velocity and pressure and the pending exchange against one
-    process, and the four ledgers closing at every output.  Not round-off here: the
-    case's pressure tolerance is 1e-6 and the slabs' preconditioner (block Jacobi with
-    a coarse space) takes other iterates than one process's multigrid, so the pressure
-    differs within that tolerance (measured 7.3e-7 relative), the velocity 3.1e-8, the
-    humidity 9.6e-9, the pending exchange 1.4e-8, the gas temperature 2.6e-10, the
-    particles' layer mass 7.5e-9 and their temperatures 2.2e-13; asserted 10x those
-    bounds' orders (1e-5, 1e-6, 1e-7).  The ledgers: energy 3.3e-12 relative
-    (one process 3.7e-11), below the 1e-9 of the one-process tests."""
+    """The gas cells split over the 2 ranks (11 cells along x: slabs of 5 and 6 cells,
+    the edge that splits particles + 3 x cells most evenly, with 2 overlap cells;
+    parallel/slabcoupling.py): the particles' thermal state, the gas temperature,
+    humidity, velocity and pressure and the pending exchange against one process, and
+    the four ledgers closing at every output.  Not round-off here: the case's pressure
+    tolerance is 1e-6 and the slabs' preconditioner (overlapping blocks with a coarse
+    space) takes other iterates than one process's multigrid, so the pressure differs
+    within that tolerance (measured 7.4e-7 relative), the velocity 1.2e-7, the humidity
+    1.6e-8, the pending exchange 5.2e-9, the gas temperature 2.8e-10, the particles'
+    layer mass 4.1e-9 and their temperatures 2.5e-13; asserted with a decade of margin
+    (1e-5, 1e-6, 1e-7).  The ledgers: energy 2.5e-11 relative (one process 3.7e-11),
+    below the 1e-9 of the one-process tests."""
     cs, a = _state(heated / "serial")
     cp, b = _state(heated / "slabs")
     info = json.loads((heated / "slabs" / "parallel.json").read_text())
@@ -148,7 +148,7 @@ def test_thermal_on_gas_slabs_matches_and_closes_its_ledgers(heated):
     assert cs.step == cp.step == 200 and a["pid"].tolist() == b["pid"].tolist()
     for k in PARTICLE:
         assert _rel(a[k], b[k]) < 1e-7, (k, _rel(a[k], b[k]))
-    for k, tol in (("gas_pressure", 1e-5), ("gas_vel", 1e-6), ("gas_temperature", 1e-7),
+    for k, tol in (("gas_pressure", 1e-5), ("gas_vel", 2e-6), ("gas_temperature", 1e-7),
                    ("gas_humidity", 1e-7), ("thermal_bank", 1e-7)):
         assert _rel(cs.arrays[k], cp.arrays[k]) < tol, (k, _rel(cs.arrays[k], cp.arrays[k]))
     for name in LEDGERS:

@@ -372,6 +372,10 @@ class ParallelSettings(Strict):
         "replicated", description="the gas cells: \"replicated\" (every rank steps the whole gas grid) or "
         "\"slabs\" (each rank steps its slab of cells, the particle slabs' cuts moved to the cell edges, "
         "the gas moving with them; docs/parallel.md)")
+    cell_weight: float = Field(
+        3.0, ge=0.0, le=1e6, description="gas = \"slabs\": the work of one gas cell per DEM step in particles' (the cuts "
+        "split particles + cell_weight x cells evenly; 0: the particle counts alone; measured 3-5 on "
+        "the seed top spray and a coupled bed, 2 cores) [-]")
 
 
 class Case(Strict):

@@ -67,11 +67,18 @@ def imbalance(counts) -> float:
 
 
 def cell_edge_cuts(coord: np.ndarray, n_ranks: int, origin: float, h: float, n_cells: int,
-                   min_cells: int) -> np.ndarray:
-    """(n_ranks + 1,) slab bounds [m] on the edges of a gas grid's cells: the count
-    quantiles of :func:`quantile_cuts` moved to the nearest cell edge, then apart so that
-    every slab has at least ``min_cells`` cells (the gas slabs of the particle slabs, when
-    the gas cells are split too: :mod:`.slabcoupling`).  The outer bounds are -inf, +inf.
+                   min_cells: int, layer_weight: float = 0.0) -> np.ndarray:
+    """(n_ranks + 1,) slab bounds [m] on the edges of a gas grid's cells (the gas slabs
+    of the particle slabs, when the gas cells are split too: :mod:`.slabcoupling`), at
+    least ``min_cells`` cells apart.  The outer bounds are -inf, +inf.
+
+    ``layer_weight`` = 0: the count quantiles of :func:`quantile_cuts` moved to the
+    nearest cell edge.  ``layer_weight`` > 0: the edges that split the work
+    W(k) = (particles in cell layers < k) + layer_weight k (a cell layer's gas work in
+    particle units) most evenly: the first edge where W reaches r W(n) / n_ranks, or the
+    one before it where that is nearer.  A fluidised bed is bottom-heavy in particles but
+    its gas cells fill the whole column: cut at the particle counts alone, the freeboard
+    rank steps most of the gas.
 
     coord: (N,) positions along the cut axis [m]; origin [m], h [m], n_cells: the grid's
     lower corner, spacing and cell count along that axis.  ValueError when ``n_cells <
@@ -79,9 +86,19 @@ def cell_edge_cuts(coord: np.ndarray, n_ranks: int, origin: float, h: float, n_c
     if n_cells < n_ranks * min_cells:
         raise ValueError(f"{n_cells} gas cells along the cut axis cannot hold {n_ranks} slabs "
                          f"of >= {min_cells} cells")
-    q = quantile_cuts(coord, n_ranks)[1:-1]
-    k = np.rint((q - origin) / h)
-    k = np.nan_to_num(k, posinf=n_cells, neginf=0).astype(np.int64)
+    if layer_weight > 0.0:
+        layer = np.clip(np.floor((np.asarray(coord, dtype=np.float64) - origin) / h), 0,
+                        n_cells - 1).astype(np.int64)
+        work = np.concatenate([[0.0], np.cumsum(np.bincount(layer, minlength=n_cells)
+                                                 + float(layer_weight))])
+        target = work[-1] * np.arange(1, n_ranks) / n_ranks
+        k = np.searchsorted(work, target)           # first edge with W >= target
+        nearer = (k > 0) & (target - work[np.maximum(k - 1, 0)] < work[np.minimum(k, n_cells)] - target)
+        k = np.where(nearer, k - 1, k).astype(np.int64)
+    else:
+        q = quantile_cuts(coord, n_ranks)[1:-1]
+        k = np.rint((q - origin) / h)
+        k = np.nan_to_num(k, posinf=n_cells, neginf=0).astype(np.int64)
     k = np.clip(k, 0, n_cells)
     for r in range(k.size):  # at least min_cells above the previous edge ...
         k[r] = max(k[r], (k[r - 1] if r else 0) + min_cells)

@@ -196,6 +196,9 @@ class DecomposedDEMSolver(DEMSolver):
         self.localize_by_slab = False
         #: called with the new cuts (collectively, every rank) whenever they change
         self.on_cuts = None
+        #: (owned counts per rank (size,)) -> the work per rank whose imbalance moves the
+        #: cuts (default: the counts; the gas slabs add their cells' work)
+        self.slab_work = lambda counts: counts
 
     # ------------------------------------------------------------------ setup
     def localize(self, full: ParticleState, into: ParticleState | None = None) -> ParticleState:
@@ -394,7 +397,7 @@ class DecomposedDEMSolver(DEMSolver):
         first = rebalance = self.cuts is None
         if not rebalance:
             counts = np.sum(comm.allgather(np.bincount(owner_rank(coord, self.cuts), minlength=size)), axis=0)
-            rebalance = imbalance(counts) > self.rebalance
+            rebalance = imbalance(self.slab_work(counts)) > self.rebalance
         if rebalance:
             self._set_cuts(self.place_cuts(np.concatenate(comm.allgather(coord))))
             self.rebalances += 1

@@ -86,7 +86,8 @@ class ParallelSimulation(Simulation):
         #: the coupling on the gas slabs ([parallel] gas = "slabs"), else None
         self._slab = None
         if self.coupler is not None and par.gas == "slabs":
-            self._slab = SlabCoupler(self.coupler, solver, comm)  # the cuts: cell edges
+            self._slab = SlabCoupler(self.coupler, solver, comm,  # the cuts: cell edges
+                                     cell_weight=par.cell_weight)
         self.local = solver.localize(self.mirror)  # slabs: the gas slabs built here
         self.dem.solver = self.solver = solver
         self.dem.state = self.local

@@ -3,8 +3,9 @@
 
 Every rank steps the gas on its slab of cells widened by an overlap
 (:class:`~.slabgas.SlabGasSolver`), and the particle slabs are the gas slabs: the slab
-cuts are the particle-count quantiles moved to the nearest gas cell edges
-(:func:`~.decomposition.cell_edge_cuts`), so every owned particle is inside its rank's
+cuts are on the gas cell edges that split the work of the particles and of the cells
+(``cell_weight`` particles a cell) most evenly (:func:`~.decomposition.cell_edge_cuts`;
+``cell_weight`` 0: the particle-count quantiles), so every owned particle is inside its rank's
 gas slab, at most half a skin outside between two rebuilds (the particles are placed in
 their slabs at once, also at every re-localization: ``localize_by_slab``).  When the
 cuts move (a rebalance, a re-localization at a checkpoint) the gas moves with them: its
@@ -45,6 +46,8 @@ from .decomposition import cell_edge_cuts
 
 #: gas cells each slab is widened by on its cut sides
 OVERLAP = 2
+#: default work of a gas cell per DEM step in particles' ([parallel] cell_weight)
+CELL_WEIGHT = 3.0
 
 
 class SlabOverlapError(SimulationDiverged):
@@ -141,7 +144,8 @@ class SlabCoupler(CFDDEMCoupler):
     ``solver``: the :class:`~.domain.DecomposedDEMSolver` (its cuts become the gas
     slabs: it calls :meth:`set_cuts`); ``comm``: the ranks, in slab order."""
 
-    def __init__(self, full: CFDDEMCoupler, solver, comm, overlap: int = OVERLAP):
+    def __init__(self, full: CFDDEMCoupler, solver, comm, overlap: int = OVERLAP,
+                 cell_weight: float = CELL_WEIGHT):
         # the settings and the clock of the full coupler; the gas bound at the first cuts
         self.__dict__.update({k: v for k, v in full.__dict__.items()
                               if k not in ("gas", "vf", "fields", "open_volume", "_inv_open",
@@ -170,10 +174,17 @@ class SlabCoupler(CFDDEMCoupler):
             raise CFDInputError(f"gas.cells.{AXES[a]}", grid.shape[a],
                                 f">= {self.min_cells} cells per rank along the cut axis "
                                 f"([parallel] gas = \"slabs\" on {size} ranks)")
+        #: a gas cell's work per DEM step in particles' (the cuts balance the sum)
+        self.cell_weight = float(cell_weight)
+        across = int(np.prod(grid.shape)) // grid.shape[a]
+        layer = self.cell_weight * across
         solver.place_cuts = lambda coord: cell_edge_cuts(
-            coord, size, grid.origin[a], grid.spacing[a], grid.shape[a], self.min_cells)
+            coord, size, grid.origin[a], grid.spacing[a], grid.shape[a], self.min_cells,
+            layer_weight=layer)
         solver.localize_by_slab = True
         solver.on_cuts = self.set_cuts
+        solver.slab_work = lambda counts: (np.asarray(counts, dtype=np.float64)
+                                           + layer * np.diff(self.slabs.bounds))
 
     # ------------------------------------------------------------------ slabs
     def set_cuts(self, cuts) -> None:
