@@ -148,7 +148,7 @@ def test_thermal_on_gas_slabs_matches_and_closes_its_ledgers(heated):
     assert cs.step == cp.step == 200 and a["pid"].tolist() == b["pid"].tolist()
     for k in PARTICLE:
         assert _rel(a[k], b[k]) < 1e-7, (k, _rel(a[k], b[k]))
-    for k, tol in (("gas_pressure", 1e-5), ("gas_vel", 2e-6), ("gas_temperature", 1e-7),
+    for k, tol in (("gas_pressure", 1e-5), ("gas_vel", 1e-6), ("gas_temperature", 1e-7),
                    ("gas_humidity", 1e-7), ("thermal_bank", 1e-7)):
         assert _rel(cs.arrays[k], cp.arrays[k]) < tol, (k, _rel(cs.arrays[k], cp.arrays[k]))
     for name in LEDGERS:
