@@ -3,15 +3,16 @@
 
 The bubbling bed of the other MPI tests (tests/mpi_setup.py) with its pressure solve
 tightened to 1e-12, on one process and on 2 ranks whose gas is stepped on slabs (cut
-along z at the particle-count median moved to a cell edge, the cuts moving with a 1 %
-imbalance: the gas moves with them), and the 2-rank run stopped at its checkpoint and
-resumed on 2 ranks.
+along z on the cell edge that splits particles + 3 x cells most evenly, the cut moving
+with a 1 % imbalance: the gas moves with it), and the 2-rank run resumed on 2 ranks from its
+checkpoint at step 200 (its later checkpoints removed: as if it had stopped there).
 """
 from __future__ import annotations
 
 import csv
 import json
 import math
+import shutil
 import subprocess
 
 import numpy as np
@@ -19,6 +20,7 @@ import pytest
 
 from granulab.parallel.decomposition import cell_edge_cuts, owner_rank, quantile_cuts
 from mpi_setup import CASE, GRANULAB, _env, _final, _launcher, _write_case
+from test_parallel import _drop_checkpoints_after
 
 SLABS = (CASE.replace('check = true', 'check = true\ngas = "slabs"')
          .replace("[coupling]", "[gas.numerics]\npressure_tolerance = 1e-12\n\n[coupling]"))
@@ -62,7 +64,9 @@ def slab_runs(tmp_path_factory):
 
     run("run", str(case), "--out", str(d / "serial"))
     run("run", str(case), "--out", str(d / "slabs"), n=2)
-    run("run", str(case), "--out", str(d / "stop"), "--until", "0.0025", n=2)
+    # the same run as if stopped at its checkpoint of step 200, resumed on 2 ranks
+    shutil.copytree(d / "slabs", d / "stop")
+    _drop_checkpoints_after(d / "stop", 200)
     run("run", "--resume", str(d / "stop"), n=2)
     return d
 
