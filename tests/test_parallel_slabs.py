@@ -45,6 +45,21 @@ def test_cell_edge_cuts_follow_the_counts_on_cell_edges():
         cell_edge_cuts(low, 3, 0.0, 0.005, 8, 3)
 
 
+def test_weighted_cell_edge_cuts_split_particles_plus_cells_evenly():
+    """``layer_weight`` w > 0: the edge k nearest to where W(k) = particles below k + w k
+    reaches W(n) / 2.  10 000 particles uniform in the lowest 10 of 50 layers of 1 mm:
+    W(k) = 1000 k + w k for k <= 10.  w = 200: W(50) = 20 000, 1200 k = 10 000 at
+    k = 8.33 -> 8; w = 1e6 (the cells dominate): the middle, 25; w = 0: the particle
+    median, 5."""
+    z = (np.arange(10000) + 0.5) * 1e-6          # exactly 1000 per 1 mm layer
+    cut = lambda w: cell_edge_cuts(z, 2, 0.0, 0.001, 50, 3, layer_weight=w)[1]  # noqa: E731
+    assert cut(200.0) == pytest.approx(0.008, abs=1e-15)
+    assert cut(1e6) == pytest.approx(0.025, abs=1e-15)
+    assert cut(0.0) == pytest.approx(0.005, abs=1e-15)
+    # w = 250: W(50) / 2 = 11 250 = 1250 k at k = 9 exactly
+    assert cut(200.0) < cut(250.0) == pytest.approx(0.009, abs=1e-15)
+
+
 @pytest.fixture(scope="module")
 def slab_runs(tmp_path_factory):
     d = tmp_path_factory.mktemp("slabs")

@@ -48,6 +48,8 @@ from .decomposition import cell_edge_cuts
 OVERLAP = 2
 #: default work of a gas cell per DEM step in particles' ([parallel] cell_weight)
 CELL_WEIGHT = 3.0
+#: the coupling's clock, copied between the slab coupler and the full (mirror) one
+CLOCK = ("next_gas_step", "gas_steps", "d_mean", "last_substeps")
 
 
 class SlabOverlapError(SimulationDiverged):
@@ -219,7 +221,7 @@ class SlabCoupler(CFDDEMCoupler):
         full = self.full
         full.gas.load_state_dict(self.gas.state_dict())
         full.gas.last = self.gas.last
-        for k in ("next_gas_step", "gas_steps", "d_mean", "last_substeps"):
+        for k in CLOCK:
             setattr(full, k, getattr(self, k))
         full._cell_fields = None
 
@@ -228,7 +230,7 @@ class SlabCoupler(CFDDEMCoupler):
         from the full gas and coupler."""
         full = self.full
         self.gas.load_state_dict(full.gas.state_dict())
-        for k in ("next_gas_step", "gas_steps", "d_mean", "last_substeps"):
+        for k in CLOCK:
             setattr(self, k, getattr(full, k))
         self._cell_fields = self._global_cells = None
 
