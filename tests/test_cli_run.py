@@ -62,8 +62,24 @@ def write_case(tmp_path, **kw) -> Path:
 
 
 def run_cli(*args, **kw):
+    """``granulab ARGS`` in a process of its own (what a user's shell runs)."""
     return subprocess.run([*GRANULAB, *map(str, args)], capture_output=True, text=True,
                           timeout=kw.pop("timeout", 600), **kw)
+
+
+def invoke(*args):
+    """``granulab ARGS`` in this process (typer's runner: the same commands, exit codes and
+    stderr, without the ~3-4 s of a Python start and the imports; CI time), as a
+    ``CompletedProcess``.  The tests that need a process of its own (signals, a real exit
+    status) use :func:`run_cli`."""
+    from typer.testing import CliRunner
+
+    from granulab.cli import app
+
+    r = CliRunner().invoke(app, [str(a) for a in args])
+    if r.exception is not None and not isinstance(r.exception, SystemExit):
+        raise r.exception
+    return subprocess.CompletedProcess(args, r.exit_code, r.stdout, r.stderr)
 
 
 @pytest.mark.parametrize("mutate, key_words", [
@@ -74,7 +90,9 @@ def run_cli(*args, **kw):
 def test_bad_input_exit_2_and_nothing_written(tmp_path, mutate, key_words):
     case = write_case(tmp_path, **mutate)
     out = tmp_path / "out"
-    r = run_cli("run", case, "--out", out)
+    # the first case as a user's shell runs it (the process's exit status), the others in
+    # this process
+    r = (run_cli if "dt" in mutate else invoke)("run", case, "--out", out)
     assert r.returncode == 2, r.stderr
     msg = " ".join(r.stderr.split())
     assert str(case.name) in msg
@@ -85,14 +103,14 @@ def test_bad_input_exit_2_and_nothing_written(tmp_path, mutate, key_words):
 
 def test_help_shows_the_units_in_brackets():
     # help texts are plain text: "[s]" is a unit, not (swallowed) rich markup
-    r = run_cli("run", "--help")
+    r = invoke("run", "--help")
     assert r.returncode == 0 and "simulated time to reach [s]" in " ".join(r.stdout.split())
 
 
 def test_check_runs_the_builders_name_checks_without_running(tmp_path):
-    ok = run_cli("check", write_case(tmp_path))
+    ok = invoke("check", write_case(tmp_path))
     assert ok.returncode == 0 and "ok" in ok.stderr, ok.stderr
-    bad = run_cli("check", write_case(tmp_path, normal="hooke"))
+    bad = invoke("check", write_case(tmp_path, normal="hooke"))
     msg = " ".join(bad.stderr.split())
     assert bad.returncode == 2 and "[dem.normal] unknown normal model 'hooke'; allowed: hertz, linear" in msg, msg
     assert not (tmp_path / "results").exists()
@@ -103,16 +121,16 @@ def test_missing_material_pair_and_unknown_key(tmp_path):
     text = text.replace('material = "glass"\n[[particles]]', 'material = "steel"\n[[particles]]')
     text += '\n[[materials]]\nname = "steel"\ndensity = 7800.0\nyoungs_modulus = 5e6\npoisson_ratio = 0.3\n'
     (tmp_path / "pair.toml").write_text(text)
-    r = run_cli("run", tmp_path / "pair.toml", "--out", tmp_path / "o1")
+    r = invoke("run", tmp_path / "pair.toml", "--out", tmp_path / "o1")
     assert r.returncode == 2
     assert "missing material pair" in r.stderr and "steel" in r.stderr
     (tmp_path / "key.toml").write_text(write_case(tmp_path).read_text().replace("[run]", "[run]\nend_tme = 1.0"))
-    r = run_cli("run", tmp_path / "key.toml", "--out", tmp_path / "o2")
+    r = invoke("run", tmp_path / "key.toml", "--out", tmp_path / "o2")
     assert r.returncode == 2 and "run.end_tme" in r.stderr and "unknown key" in r.stderr
-    r = run_cli("run", tmp_path / "nope.toml", "--out", tmp_path / "o3")
+    r = invoke("run", tmp_path / "nope.toml", "--out", tmp_path / "o3")
     assert r.returncode == 2 and "not found" in r.stderr
     (tmp_path / "bad.toml").write_text("[run\nend_time = 1")
-    r = run_cli("run", tmp_path / "bad.toml", "--out", tmp_path / "o4")
+    r = invoke("run", tmp_path / "bad.toml", "--out", tmp_path / "o4")
     assert r.returncode == 2 and "TOML" in r.stderr
     assert not any((tmp_path / f"o{k}").exists() for k in range(1, 5))
 
@@ -210,11 +228,11 @@ def test_every_shipped_case_runs_a_few_steps(tmp_path, name):
 
 def test_scale_link_cli_reproduces_table_3_3():
     # 002 table 3.3: d_p 1 -> 4 mm, rho_p 1460 -> 366 kg/m^3, Ar = 35 275.76 (g = 9.8)
-    r = run_cli("scale", "link", "--d-p", "0.001", "--rho-p", "1460", "--rho-g", "1.18415",
+    r = invoke("scale", "link", "--d-p", "0.001", "--rho-p", "1460", "--rho-g", "1.18415",
                 "--nu-g", "1.85e-5", "--k", "4", "--bed-mass", "2", "--g", "9.8")
     assert r.returncode == 0, r.stderr
     assert "35275.8" in r.stdout and "0.004" in r.stdout and "365.888" in r.stdout
-    r = run_cli("scale", "link", "--d-p", "-0.001", "--rho-p", "1460", "--k", "4", "--bed-mass", "2")
+    r = invoke("scale", "link", "--d-p", "-0.001", "--rho-p", "1460", "--k", "4", "--bed-mass", "2")
     assert r.returncode == 2 and "d_p" in r.stderr
 
 

@@ -102,3 +102,39 @@ def test_region_algebra_and_sampling():
 def test_region_validation(make, field):
     with pytest.raises(GeometryError, match=field):
         make()
+
+
+class _Counted:
+    """A region that counts the points it was asked about."""
+
+    def __init__(self, region):
+        self.region, self.asked = region, 0
+
+    def contains(self, points):
+        self.asked += len(points)
+        return self.region.contains(points)
+
+
+def test_combined_regions_test_only_the_points_they_can_still_change():
+    # Union / Intersection / Vessel test a later part only on the points whose answer it
+    # can change: the booleans of testing every point with every part, fewer tests
+    from granulab.geometry.regions import Intersection, Union
+    from granulab.geometry.voxelize import Vessel
+
+    pts = np.random.default_rng(3).uniform(-0.4, 0.6, (20000, 3))
+    a, b, c = REGIONS["cylinder"], REGIONS["sphere"], REGIONS["box"]
+    full = {"union": a.contains(pts) | b.contains(pts) | c.contains(pts),
+            "intersection": a.contains(pts) & b.contains(pts) & c.contains(pts),
+            "vessel": (a.contains(pts) | c.contains(pts)) & ~b.contains(pts)}
+    parts = [_Counted(r) for r in (a, b, c)]
+    np.testing.assert_array_equal(Union(*parts).contains(pts), full["union"])
+    assert parts[1].asked == np.count_nonzero(~a.contains(pts)) < len(pts)
+    parts = [_Counted(r) for r in (a, b, c)]
+    np.testing.assert_array_equal(Intersection(*parts).contains(pts), full["intersection"])
+    assert parts[2].asked == np.count_nonzero(a.contains(pts) & b.contains(pts))
+    fluid, solid = [_Counted(a), _Counted(c)], _Counted(b)
+    np.testing.assert_array_equal(Vessel(fluid, combine="union", solids=[solid]).contains(pts), full["vessel"])
+    assert solid.asked == np.count_nonzero(a.contains(pts) | c.contains(pts))  # the fluid's points
+    nothing = _Counted(c)  # nothing left to change: not called at all
+    assert not Intersection(BoxRegion([5, 5, 5], [6, 6, 6]), nothing).contains(pts).any()
+    assert nothing.asked == 0

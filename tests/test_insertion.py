@@ -447,3 +447,22 @@ def test_outlet_removal_counts():
     assert mask.sum() == 11 and np.all(mask == (z <= 0.1))
     outlet.select(pos[:5])
     assert outlet.n_removed == 16
+
+
+def test_sphere_inside_in_blocks_is_the_one_call_answer(monkeypatch):
+    # the check points are tested SPHERE_BLOCK spheres at a time (cache-sized temporaries):
+    # the same answers as one call over every sphere, blocks of 7 or the default
+    import granulab.dem.insertion as ins
+    from granulab.geometry import CylinderRegion
+
+    region = CylinderRegion([0, 0, 0], [0, 0, 1], 0.05, 0.0, 0.1)
+    rng = np.random.default_rng(5)
+    centres = rng.uniform([-0.06, -0.06, -0.01], [0.06, 0.06, 0.11], (5000, 3))
+    radii = rng.uniform(0.001, 0.01, 5000)
+    ok = region.contains(centres)
+    pts = centres[:, None, :] + radii[:, None, None] * ins.SPHERE_CHECK_OFFSETS[None, :, :]
+    ok &= region.contains(pts.reshape(-1, 3)).reshape(5000, -1).all(axis=1)
+    assert 0 < ok.sum() < ok.size
+    np.testing.assert_array_equal(ins.sphere_inside(region, centres, radii), ok)
+    monkeypatch.setattr(ins, "SPHERE_BLOCK", 7)
+    np.testing.assert_array_equal(ins.sphere_inside(region, centres, radii), ok)

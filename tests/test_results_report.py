@@ -289,3 +289,20 @@ def test_cli_report(dem_dir):
     res = subprocess.run([*GRANULAB, "report", "/nonexistent"], capture_output=True, text=True)
     assert res.returncode == 2
     assert "not a results directory" in res.stderr
+
+
+def test_droplet_figure_before_anything_was_sprayed(tmp_path):
+    # a droplet run stopped before its first stats row after t = 0 (seen on the 15 s seed
+    # 004 top spray stopped at 4 ms): the overspray ratio 0/0 is NaN, written as null in
+    # analysis.json; the figure says n/a instead of failing on None's format
+    import json
+    from types import SimpleNamespace
+
+    from granulab.report.spray_figures import fig_droplets
+
+    (tmp_path / "analysis.json").write_text(json.dumps({"droplets": {
+        "existence_time_cdf": {"t": [0.0, 1e-3, 2e-3], "Q0": [0.0, 0.5, 1.0]},
+        "overspray_ratio": None, "on_particles": 2, "on_walls": 0, "lost": 0}}))
+    results = SimpleNamespace(dir=tmp_path, case=SimpleNamespace(spray=SimpleNamespace(model="droplets")))
+    out = fig_droplets(results, {})
+    assert out.png is not None and out.png[:8] == b"\x89PNG\r\n\x1a\n"

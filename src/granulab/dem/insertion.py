@@ -115,6 +115,10 @@ def _contains(region: Any, points: np.ndarray) -> np.ndarray:
     return inside
 
 
+#: spheres whose check points are tested in one call of the region's test
+SPHERE_BLOCK = 2048
+
+
 def sphere_inside(region: Any, centres: np.ndarray, radii: np.ndarray | float) -> np.ndarray:
     """Whether each sphere lies inside ``region`` (test described in the module docstring).
 
@@ -125,10 +129,12 @@ def sphere_inside(region: Any, centres: np.ndarray, radii: np.ndarray | float) -
     radii = np.broadcast_to(np.asarray(radii, dtype=float), (len(centres),))
     ok = _contains(region, centres)
     idx = np.flatnonzero(ok)
-    if idx.size:
-        pts = centres[idx, None, :] + radii[idx, None, None] * SPHERE_CHECK_OFFSETS[None, :, :]
-        inside = _contains(region, pts.reshape(-1, 3)).reshape(idx.size, -1).all(axis=1)
-        ok[idx] = inside
+    # the check points in blocks of SPHERE_BLOCK spheres: the region's temporaries stay in
+    # the cache (a seed-size fill tests ~10^7 points; one block each was ~1 GB of arrays)
+    for b in range(0, idx.size, SPHERE_BLOCK):
+        i = idx[b:b + SPHERE_BLOCK]
+        pts = centres[i, None, :] + radii[i, None, None] * SPHERE_CHECK_OFFSETS[None, :, :]
+        ok[i] = _contains(region, pts.reshape(-1, 3)).reshape(i.size, -1).all(axis=1)
     return ok
 
 

@@ -90,6 +90,27 @@ class BoxRegion(Region):
         return float(np.prod(self.hi - self.lo))
 
 
+def combine_tests(points: np.ndarray, inside: np.ndarray, region, op: str) -> None:
+    """Update ``inside`` (n,) bool in place with ``region``'s test of ``points`` (n, 3):
+    ``op`` "or" (a union), "and" (an intersection) or "and not" (a solid removed).  Only
+    the points whose answer the test can still change are tested (not yet inside for
+    "or", still inside for the others): the same booleans as testing every point, fewer
+    tests (a seed-size lattice fill tests 48 points per site; CI time and case builds)."""
+    todo = np.flatnonzero(~inside if op == "or" else inside)
+    if todo.size == 0:
+        return
+    if todo.size == inside.size:
+        got = np.asarray(region.contains(points), dtype=bool)
+    else:
+        got = np.asarray(region.contains(points[todo]), dtype=bool)
+    if op == "and not":
+        got = ~got
+    if todo.size == inside.size:
+        inside[...] = got if op == "or" else inside & got
+    else:
+        inside[todo] = got
+
+
 def _axial_radial(points, origin, axis):
     """Axial coordinate z (n,) and squared distance from the axis rho^2 (n,)."""
     v = _points(points) - origin
@@ -243,9 +264,9 @@ class Intersection(Region):
 
     def contains(self, points) -> np.ndarray:
         p = _points(points)
-        inside = self.parts[0].contains(p)
+        inside = np.asarray(self.parts[0].contains(p), dtype=bool).copy()
         for r in self.parts[1:]:
-            inside &= r.contains(p)
+            combine_tests(p, inside, r, "and")
         return inside
 
     def bounds(self):
@@ -264,9 +285,9 @@ class Union(Region):
 
     def contains(self, points) -> np.ndarray:
         p = _points(points)
-        inside = self.parts[0].contains(p)
+        inside = np.asarray(self.parts[0].contains(p), dtype=bool).copy()
         for r in self.parts[1:]:
-            inside |= r.contains(p)
+            combine_tests(p, inside, r, "or")
         return inside
 
     def bounds(self):

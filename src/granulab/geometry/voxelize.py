@@ -16,7 +16,7 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from .regions import Region
+from .regions import Region, combine_tests
 from .validation import GeometryError
 
 COMBINE = ("intersection", "union")
@@ -130,12 +130,9 @@ class Vessel(Region):
         p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
         inside = np.asarray(self.fluid[0].contains(p), dtype=bool).copy()
         for r in self.fluid[1:]:
-            if self.combine == "intersection":
-                inside &= r.contains(p)
-            else:
-                inside |= r.contains(p)
+            combine_tests(p, inside, r, "and" if self.combine == "intersection" else "or")
         for r in self.solids:
-            inside &= ~np.asarray(r.contains(p), dtype=bool)
+            combine_tests(p, inside, r, "and not")
         return inside
 
     def bounds(self):

@@ -224,7 +224,8 @@ def fig_droplets(results, series: dict) -> FigureOut | None:
     ax.plot(np.asarray(cdf["t"]) * 1e3, cdf["Q0"], color=_COLOURS[0], lw=1.6)
     ax.set_xlabel("droplet existence time [ms]")
     ax.set_ylabel("Q0 [-]")
-    ax.set_title(f"overspray ratio {dr.get('overspray_ratio', float('nan')):.3g}; "
+    ratio = dr.get("overspray_ratio")  # None in analysis.json when nothing was sprayed yet
+    ax.set_title(f"overspray ratio {'n/a' if ratio is None else format(ratio, '.3g')}; "
                  f"{dr['on_particles']} on particles, {dr['on_walls']} on walls, {dr['lost']} lost",
                  fontsize=9)
     out.png = render_png(fig)
