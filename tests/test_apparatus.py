@@ -374,9 +374,15 @@ def test_small_cases_build_and_run_a_few_steps(path, tmp_path):
     assert np.all(np.isfinite(np.asarray(sim.state.x)))
 
 
-# seed 003 cases 3 and 4 are case 2 with other distributor flows: name-checked only (a
-# full-size build is a 200 000-particle fill and a 271 000-cell gas grid, 15-20 s)
-FLOW_VARIANTS = {"xps_bottom_spray_case3", "xps_bottom_spray_case4"}
+# name-checked only, the full-size build of the case they vary being tested (CI time):
+# seed 003 cases 3 and 4 are case 2 with other distributor flows (a full-size build is a
+# 200 000-particle fill and a 271 000-cell gas grid, 15-20 s); 004's 3 u_mf is its 2 u_mf
+# with the other gas velocity (the same 100 000-particle fill; 13 s under CI load); seed
+# 001 cases (b)-(e) are case (a) with other liquid values (the same bed, gas grid and wet
+# subsystem; 3-6 s each).  tests/test_cli_run.py does the same in its shipped-case sweep.
+FLOW_VARIANTS = {"xps_bottom_spray_case3", "xps_bottom_spray_case4", "borner_top_spray_3umf",
+                 "grohn_rotor_wet_b_5vol", "grohn_rotor_wet_c_low_tension",
+                 "grohn_rotor_wet_d_high_viscosity", "grohn_rotor_wet_e_coating"}
 
 
 @pytest.mark.slow
