@@ -96,6 +96,8 @@ def combine_tests(points: np.ndarray, inside: np.ndarray, region, op: str) -> No
     the points whose answer the test can still change are tested (not yet inside for
     "or", still inside for the others): the same booleans as testing every point, fewer
     tests (a seed-size lattice fill tests 48 points per site; CI time and case builds)."""
+    if op not in ("or", "and", "and not"):
+        raise ValueError(f"combine_tests: op = {op!r}; allowed 'or', 'and', 'and not'")
     todo = np.flatnonzero(~inside if op == "or" else inside)
     if todo.size == 0:
         return
