@@ -101,14 +101,13 @@ def combine_tests(points: np.ndarray, inside: np.ndarray, region, op: str) -> No
     todo = np.flatnonzero(~inside if op == "or" else inside)
     if todo.size == 0:
         return
-    if todo.size == inside.size:
-        got = np.asarray(region.contains(points), dtype=bool)
-    else:
-        got = np.asarray(region.contains(points[todo]), dtype=bool)
+    every = todo.size == inside.size  # every point open: no gather, no scatter
+    got = np.asarray(region.contains(points if every else points[todo]), dtype=bool)
     if op == "and not":
         got = ~got
-    if todo.size == inside.size:
-        inside[...] = got if op == "or" else inside & got
+    # a point tested had inside False ("or") or True (the others): its answer is got
+    if every:
+        inside[...] = got
     else:
         inside[todo] = got
 
