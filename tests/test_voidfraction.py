@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from granulab.backend import get_backend
-from granulab.coupling.voidfraction import VoidFraction, divided_sample_offsets
+from granulab.coupling.voidfraction import VoidFraction, divided_pieces, divided_sample_offsets
 
 H = 1e-3
 
@@ -74,6 +74,43 @@ def test_divided_model_tracks_the_exact_overlap():
             errs[model].append(abs(sv[2, 2, 2] / sv.sum() - exact))
     assert np.mean(errs["divided"]) < 0.05 and max(errs["divided"]) < 0.15
     assert np.mean(errs["divided"]) < 0.25 * np.mean(errs["centre"])
+
+
+@pytest.mark.parametrize("r_cells", [0.3, 0.54, 0.9, 1.6])
+def test_divided_pieces_merge_the_29_points_per_cell(r_cells):
+    # The merged pieces against the 29 points placed one by one (the model as 001 eq (3)
+    # states it): the same volume in every cell to round-off, the same interpolated cell
+    # field, and S = 8 pieces while the points span under one cell per axis (rho d < h,
+    # rho = 0.912), more (at most 29) for particles larger than the cells.
+    rng = np.random.default_rng(11)
+    n, dims = 200, (6, 5, 7)
+    r = np.full(n, r_cells * H)
+    x = rng.uniform(0.0, 5e-3, (n, 3))
+    vf = _vf("divided", dims)
+    vf.update(x, r)
+    rho = np.linalg.norm(divided_sample_offsets()[-1])
+    assert rho == pytest.approx((0.5 + 15 / 58) ** (1 / 3), rel=1e-14)
+    assert vf.cell.shape == (n, divided_pieces(r_cells * H, [H] * 3))
+    if 2 * rho * r_cells < 1:
+        assert vf.cell.shape[1] == 8
+    assert vf.cell.shape[1] <= 29
+    pts = x[:, None, :] + r[:, None, None] * divided_sample_offsets()[None]
+    ijk = np.clip(np.floor(pts / H).astype(int), 0, np.array(dims) - 1)
+    ref_cell = np.ravel_multi_index((ijk[..., 0], ijk[..., 1], ijk[..., 2]), dims)  # (n, 29)
+    vp = 4 / 3 * np.pi * r ** 3
+    ref = np.bincount(ref_cell.ravel(), weights=np.repeat(vp / 29, 29), minlength=vf.ncell)
+    np.testing.assert_allclose(vf.solid_volume(), ref, rtol=1e-13, atol=1e-15 * vp[0])
+    assert np.all(vf.weight >= 0) and np.all((vf.weight > 0).sum(axis=1) >= 1)
+    np.testing.assert_allclose(vf.weight.sum(axis=1), vp, rtol=1e-14)
+    merged = vf.cell.shape[1] < 29
+    for i in range(0, n, 37):  # each particle: its pieces are its points' distinct cells
+        used = vf.cell[i][vf.weight[i] > 0]
+        assert sorted(set(used)) == sorted(set(ref_cell[i]))
+        assert not merged or len(set(used)) == len(used)  # merged: one piece per cell
+    assert merged == (r_cells < 1.0)  # 1.6 cells: a block of 4^3 cells > 29, unmerged
+    f = rng.uniform(-1, 1, vf.ncell)
+    interp = (vf.shares() * f[vf.cell]).sum(axis=1)
+    np.testing.assert_allclose(interp, f[ref_cell].mean(axis=1), rtol=1e-13, atol=1e-15)
 
 
 def test_gas_fraction_bounds_and_unknown_model():

@@ -12,7 +12,12 @@ Models (registry ``VOID_FRACTION_MODELS``; config keyword = name):
   each represented by one sample point (001 eq (3), the CFDEM "divided" approach of
   Hoomans et al.): a central sphere and two shells of 14 regions each, the sample
   points at the volume centroid radius of each shell along the 6 axis and 8 diagonal
-  directions (S = 29, weights V_p/29);
+  directions (weights V_p/29).  The regions that fall into one cell are merged into one
+  piece (weight n V_p/29): a particle whose sample points span less than a cell along
+  each axis (every case of the 003 cell-size rule, d_p <= h / 1.74) touches at most 8
+  cells, so S = 8 pieces carry what 29 did, and the interpolation and the scatters read
+  a quarter of the pieces (S = :func:`divided_pieces` of the largest particle, at most
+  29; the sums are those of the 29 points, grouped per cell: equal to round-off);
 * ``smoothed``: trilinear (cloud-in-cell) weights to the 8 nearest cell centres, a
   smooth, conservative kernel of one cell width (S = 8).
 
@@ -61,6 +66,24 @@ def divided_sample_offsets() -> np.ndarray:
     return np.concatenate([np.zeros((1, 3)), rm1 * d, rm2 * d])
 
 
+def divided_span(r_max: float, h) -> np.ndarray:
+    """(3,) int64: cells along each axis that the ``divided`` sample points of a particle
+    of radius at most ``r_max`` [m] can fall into on cells of spacing ``h`` (3,) [m].  The
+    points lie within rho r of the centre (rho = (1/2 + 15/58)^(1/3) = 0.912, the outer
+    shell's), so along axis a they span 2 rho r and meet at most floor(2 rho r / h_a) + 2
+    cells (the factor 1 + 1e-9 covers the rounding of the floors)."""
+    rho = float(np.linalg.norm(divided_sample_offsets()[-1]))
+    h = np.asarray(h, dtype=np.float64)
+    return (np.floor(2.0 * rho * r_max / h * (1.0 + 1e-9)) + 2).astype(np.int64)
+
+
+def divided_pieces(r_max: float, h) -> int:
+    """Pieces S per particle of the merged ``divided`` model: one per cell of the block
+    of :func:`divided_span` cells (8 while 2 rho r < h), or the 29 points unmerged when
+    that block has more than 29 cells."""
+    return int(min(29, int(np.prod(divided_span(r_max, h)))))
+
+
 @physics
 def cell_of(px, py, pz, lo, h, dims):
     """Flat index of the cell holding point p (clamped into the grid)."""
@@ -71,11 +94,12 @@ def cell_of(px, py, pz, lo, h, dims):
 
 
 @kernel
-def particle_cell_weights_body(i, x, radius, lo, h, dims, model, offsets, cell, weight):
+def particle_cell_weights_body(i, x, radius, lo, h, dims, model, offsets, span, cell, weight):
     """Cell index and volume weight [m^3] of each of particle i's S pieces.
 
-    x (N, 3), radius (N,) [m]; offsets (29, 3) unit-sphere sample points; outputs
-    cell (N, S) int64, weight (N, S) [m^3] (sum over S = V_p).
+    x (N, 3), radius (N,) [m]; offsets (29, 3) unit-sphere sample points; span (3,) int64
+    (``divided``: :func:`divided_span`; its product is S, or S = 29 points unmerged);
+    outputs cell (N, S) int64, weight (N, S) [m^3] (sum over S = V_p).
     """
     r = radius[i]
     vp = 4.0 / 3.0 * math.pi * r * r * r
@@ -86,10 +110,45 @@ def particle_cell_weights_body(i, x, radius, lo, h, dims, model, offsets, cell, 
         cell[i, 0] = cell_of(px, py, pz, lo, h, dims)
         weight[i, 0] = vp
     elif model == 2:
-        for s in range(29):
-            cell[i, s] = cell_of(px + r * offsets[s, 0], py + r * offsets[s, 1],
-                                 pz + r * offsets[s, 2], lo, h, dims)
-            weight[i, s] = vp / 29.0
+        # the points in cell units: (p + r o_s - lo) / h = f + (r / h) o_s, one division
+        # per axis and particle (the cell of a point exactly on a face may differ from
+        # cell_of's by the rounding of the two forms: the same volume, one cell over)
+        fx = (px - lo[0]) / h[0]
+        fy = (py - lo[1]) / h[1]
+        fz = (pz - lo[2]) / h[2]
+        sx = r / h[0]
+        sy = r / h[1]
+        sz = r / h[2]
+        w29 = vp / 29.0
+        if cell.shape[1] < span[0] * span[1] * span[2]:  # more cells than points: unmerged
+            for s in range(29):
+                ix = min(max(int(math.floor(fx + sx * offsets[s, 0])), 0), dims[0] - 1)
+                iy = min(max(int(math.floor(fy + sy * offsets[s, 1])), 0), dims[1] - 1)
+                iz = min(max(int(math.floor(fz + sz * offsets[s, 2])), 0), dims[2] - 1)
+                cell[i, s] = (ix * dims[1] + iy) * dims[2] + iz
+                weight[i, s] = w29
+        else:
+            # the 29 equal-volume regions merged per cell: piece q is cell (b + d) of the
+            # span[0] x span[1] x span[2] block from the cell b of the lowest points
+            # (offsets 16, 18, 20 = -rho along x, y, z; the same floating-point operations
+            # as their points, so that every point's d >= 0)
+            bx = min(max(int(math.floor(fx + sx * offsets[16, 0])), 0), dims[0] - 1)
+            by = min(max(int(math.floor(fy + sy * offsets[18, 1])), 0), dims[1] - 1)
+            bz = min(max(int(math.floor(fz + sz * offsets[20, 2])), 0), dims[2] - 1)
+            q = 0
+            for a in range(span[0]):
+                kx = min(bx + a, dims[0] - 1)
+                for b in range(span[1]):
+                    ky = min(by + b, dims[1] - 1)
+                    for c in range(span[2]):
+                        cell[i, q] = (kx * dims[1] + ky) * dims[2] + min(bz + c, dims[2] - 1)
+                        weight[i, q] = 0.0
+                        q += 1
+            for s in range(29):
+                a = min(max(int(math.floor(fx + sx * offsets[s, 0])), 0), dims[0] - 1) - bx
+                b = min(max(int(math.floor(fy + sy * offsets[s, 1])), 0), dims[1] - 1) - by
+                c = min(max(int(math.floor(fz + sz * offsets[s, 2])), 0), dims[2] - 1) - bz
+                weight[i, (a * span[1] + b) * span[2] + c] += w29
     else:
         # trilinear weights to the 8 surrounding cell centres (clamped at the borders)
         fx = (px - lo[0]) / h[0] - 0.5
@@ -155,6 +214,9 @@ class VoidFraction:
         self.S = SAMPLES[self.model_id]
         self.lo = xp.asarray(np.asarray(lo, dtype=np.float64))
         self.h = xp.asarray(np.asarray(h, dtype=np.float64))
+        self._h_host = np.asarray(h, dtype=np.float64)
+        self._span_h = None
+        self._span = xp.asarray(np.ones(3, dtype=np.int64))
         self.dims_h = np.asarray(dims, dtype=np.int64)
         self.dims = xp.asarray(self.dims_h)
         self.ncell = int(self.dims_h.prod())
@@ -168,11 +230,17 @@ class VoidFraction:
     def update(self, x, radius) -> None:
         """Recompute the pieces for particle positions x (N,3) and radii (N,)."""
         xp, n = self.be.xp, int(radius.shape[0])
-        if self.cell.shape[0] != n:
+        if self.model_id == 2 and n:  # the merged pieces of the largest particle (one reduction)
+            r_max = float(self.be.to_host(xp.max(radius)))
+            span = divided_span(r_max, self._h_host)
+            self.S = divided_pieces(r_max, self._h_host)
+            if self._span_h is None or not np.array_equal(span, self._span_h):
+                self._span_h, self._span = span, xp.asarray(span)
+        if self.cell.shape != (n, self.S):
             self.cell = xp.zeros((n, self.S), dtype=np.int64)
             self.weight = xp.zeros((n, self.S))
         particle_cell_weights_body(self.be, n, x=x, radius=radius, lo=self.lo, h=self.h,
-            dims=self.dims, model=self.model_id, offsets=self.offsets, cell=self.cell,
+            dims=self.dims, model=self.model_id, offsets=self.offsets, span=self._span, cell=self.cell,
             weight=self.weight)
         self._share = None
 
