@@ -186,6 +186,38 @@ def test_pass_statistics_reproduce_table4_relations():
     assert math.isnan(s["recirculation_time_mean"]) and math.isnan(s["weibull_b"])
 
 
+def test_batch_standard_errors_match_the_sampling_error_of_independent_passes():
+    # Passes as a Poisson stream (rate 1700 1/s, as 004 table 4's N_alpha) with exponential
+    # residence times (mean 0.05 s) over 10 s: for independent passes the standard error of
+    # the mean is sigma / sqrt(n) and that of alpha = sum tau / (N_p T) is
+    # sqrt(rate E[tau^2] / T) / N_p (compound Poisson: Var(sum tau) = rate T E[tau^2]).
+    # The batch-means estimate with B = 20 blocks is itself uncertain by about
+    # 1 / sqrt(2 (B - 1)) = 16 %: asserted within 50 % over each of 5 seeds, and the lag-1
+    # correlation of independent blocks near 0 (|r| < 0.6, its spread being ~ 1 / sqrt(B)).
+    from granulab.analysis import batch_standard_errors
+
+    rate, t_end, mean, n_p = 1700.0, 10.0, 0.05, 100_000
+    for seed in range(5):
+        rng = np.random.default_rng(seed)
+        n = rng.poisson(rate * t_end)
+        t_in = np.sort(rng.uniform(0.0, t_end, n))
+        tau = rng.exponential(mean, n)
+        table = {"pid": np.arange(n), "t_in": t_in, "t_out": t_in + tau,
+                 "x_in": np.zeros((n, 3)), "x_out": np.zeros((n, 3))}
+        out = batch_standard_errors(table, 0.0, t_end, n_p, batches=20)
+        assert out["batches"] == 20 and out["batch_length"] == pytest.approx(0.5)
+        assert out["tau_alpha_se"] == pytest.approx(tau.std() / np.sqrt(n), rel=0.5)
+        alpha_se = np.sqrt(rate * 2.0 * mean ** 2 / t_end) / n_p   # E[tau^2] = 2 mean^2
+        assert out["alpha_se"] == pytest.approx(alpha_se, rel=0.5)
+        assert abs(out["tau_alpha_batch_lag1"]) < 0.6 and abs(out["alpha_batch_lag1"]) < 0.6
+    with pytest.raises(AnalysisInputError, match="batches must be >= 2"):
+        batch_standard_errors(table, 0.0, t_end, n_p, batches=1)
+    with pytest.raises(AnalysisInputError, match="window"):
+        batch_standard_errors(table, 1.0, 1.0, n_p)
+    one = {k: v[:1] for k, v in table.items()}
+    assert math.isnan(batch_standard_errors(one, 0.0, t_end, n_p)["tau_alpha_se"])
+
+
 def test_pass_table_errors():
     with pytest.raises(AnalysisInputError):
         pass_statistics({"pid": [0], "t_in": [1.0], "t_out": [0.5], "x_in": [[0, 0, 0]], "x_out": [[0, 0, 0]]}, 1.0, 1)

@@ -250,8 +250,17 @@ def test_table_builder_on_synthetic_passes():
     t4 = {r["key"]: r for r in seed004.table4({"2umf": m})}
     assert t4["drying_time"]["2umf"]["paper"] == pytest.approx(58.5 - 0.0524, rel=1e-12)
     assert t4["velocity_outside_mean"]["2umf"]["diff"] == pytest.approx((47 / 98 - 0.426) / 0.426, rel=1e-12)
+    # batch means over 10 blocks of 0.9 s: the passes enter at 1.0 ... 1.95 s, so blocks 0
+    # (k = 0..8: t_in = 1.4 s, on the border, gives (1.4 - 0.5) / 0.9 = 0.99999... in
+    # floating point; mean 0.05 s) and 1 (k = 9..19, mean 0.15 s) hold them: s.e. of tau =
+    # std([0.05, 0.15], ddof=1) / sqrt(2) = 0.05 s; alpha per block = sum tau / (100 x 0.9 s)
+    assert m["batches"] == 2 and m["batch_length"] == pytest.approx(0.9, rel=1e-12)
+    assert m["tau_alpha_se"] == pytest.approx(0.05, rel=1e-12)
+    a_b = np.array([0.45, 1.65] + [0.0] * 8) / 90.0
+    assert m["alpha_se"] == pytest.approx(a_b.std(ddof=1) / np.sqrt(10), rel=1e-12)
+    assert r["diff_to_exp_se"] == pytest.approx(0.05 / 0.0412, rel=1e-12)
     md = seed004.markdown({"2umf": m}, {"t_from": 0.5, "t_to": 9.5})
-    assert "| 2umf | tau_alpha_mean | 0.105 | 0.0524 | 0.0412 | +154.9 % |" in md
+    assert "| 2umf | tau_alpha_mean | 0.105 ± 0.05 | 0.0524 | 0.0412 | +154.9 % ± 121.4 % |" in md
     assert md.count("\n|") >= 2 + 4 + 13
 
 

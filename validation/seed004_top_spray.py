@@ -98,6 +98,10 @@ def measured_row(stats: dict) -> dict:
         "velocity_outside_mean": g("velocity_outside_mean"),
         "weibull_a": g("weibull_a"), "weibull_b": g("weibull_b"),
         "n_passes": int(stats.get("n_passes") or 0), "duration": g("duration"),
+        # batch-means standard errors over the window (granulab.analysis.batch_standard_errors)
+        "tau_alpha_se": g("tau_alpha_se"), "alpha_se": g("alpha_se"),
+        "batches": int(stats.get("batches") or 0), "batch_length": g("batch_length"),
+        "tau_alpha_batch_lag1": g("tau_alpha_batch_lag1"), "alpha_batch_lag1": g("alpha_batch_lag1"),
     }
 
 
@@ -108,16 +112,19 @@ def relative(ours: float, ref: float) -> float:
 
 def table5(measured: dict[str, dict]) -> list[dict]:
     """Rows of 004 table 5 for the velocities in ``measured`` ({"2umf": measured_row, ...}):
-    velocity, parameter, ours, 004's simulation, the experiment, ``(ours - exp)/exp``,
+    velocity, parameter, ours with its batch-means standard error, 004's simulation, the
+    experiment, ``(ours - exp)/exp`` (its standard error se/exp),
     ``|ours - exp|/ours`` (004's "Diff." convention), 004's printed Diff. and
     ``(ours - sim_004)/sim_004``."""
     rows = []
     for vel in ("2umf", "3umf"):
         if vel not in measured:
             continue
-        for key in ("tau_alpha_mean", "alpha"):
+        for key, se_key in (("tau_alpha_mean", "tau_alpha_se"), ("alpha", "alpha_se")):
             ours, sim, exp = measured[vel][key], PAPER_TABLE4[vel][key], EXPERIMENT[vel][key]
-            rows.append({"velocity": vel, "param": key, "ours": ours, "paper_sim": sim,
+            se = measured[vel].get(se_key, math.nan)
+            rows.append({"velocity": vel, "param": key, "ours": ours, "ours_se": se,
+                         "diff_to_exp_se": se / exp, "paper_sim": sim,
                          "experiment": exp, "diff_to_exp": relative(ours, exp),
                          "diff_004_convention": abs(ours - exp) / ours if math.isfinite(ours) and ours else math.nan,
                          "paper_diff": PAPER_DIFF[vel][key], "diff_to_paper_sim": relative(ours, sim)})
@@ -163,12 +170,13 @@ def _strict(obj):
 def markdown(measured: dict[str, dict], window: dict) -> str:
     """Both tables as markdown."""
     out = [f"Window {window}.", "",
-           "| velocity | parameter | ours | 004 sim. | experiment | ours vs exp. | "
+           "| velocity | parameter | ours ± s.e. | 004 sim. | experiment | ours vs exp. ± s.e. | "
            "\\|ours−exp\\|/ours (004's Diff.) | 004 Diff. | ours vs 004 sim. |",
            "|---|---|---|---|---|---|---|---|---|"]
     for r in table5(measured):
-        out.append(f"| {r['velocity']} | {r['param']} | {_fmt(r['ours'])} | {_fmt(r['paper_sim'])} | "
-                   f"{_fmt(r['experiment'])} | {_fmt(r['diff_to_exp'], True)} | "
+        out.append(f"| {r['velocity']} | {r['param']} | {_fmt(r['ours'])} ± {_fmt(r['ours_se'])} | "
+                   f"{_fmt(r['paper_sim'])} | {_fmt(r['experiment'])} | {_fmt(r['diff_to_exp'], True)} "
+                   f"± {_fmt(r['diff_to_exp_se'], True, False)} | "
                    f"{_fmt(r['diff_004_convention'], True, False)} | {_fmt(r['paper_diff'], True, False)} | "
                    f"{_fmt(r['diff_to_paper_sim'], True)} |")
     vels = [v for v in ("2umf", "3umf") if v in measured]
@@ -181,7 +189,10 @@ def markdown(measured: dict[str, dict], window: dict) -> str:
     out += ["", "| also | " + " | ".join(vels) + " |", "|---|" + "---|" * len(vels)]
     for key, label in (("alpha_count", "time-mean particles in the zone / N_p"),
                        ("eps_p_zone", "volumetric solid fraction in the zone ΣV_p/V_zone"),
-                       ("n_passes", "completed passes in the window"), ("duration", "window [s]")):
+                       ("n_passes", "completed passes in the window"), ("duration", "window [s]"),
+                       ("batches", "batches of the standard errors"), ("batch_length", "batch length [s]"),
+                       ("tau_alpha_batch_lag1", "lag-1 correlation of the batch means of τ_α"),
+                       ("alpha_batch_lag1", "lag-1 correlation of the batch means of α")):
         out.append(f"| {label} | " + " | ".join(_fmt(float(measured[v][key])) for v in vels) + " |")
     return "\n".join(out)
 

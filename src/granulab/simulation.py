@@ -88,17 +88,18 @@ class RunSummary:
 class Simulation:
     """Owns one case's subsystems (model, state, solvers, spray, probes) and its results
     directory; :meth:`run` drives the subsystems' hooks in order
-    (:mod:`granulab.subsystems`)."""
+    (:mod:`granulab.subsystems`).  ``threads``: CPU threads (default
+    :func:`~granulab.backend.device.default_threads`)."""
 
     def __init__(self, case: Case | str | Path, out_dir: str | Path | None = None,
                  device: str | None = None, resume: str | Path | None = None,
-                 subsystems: Mapping[str, type] | None = None):
+                 subsystems: Mapping[str, type] | None = None, threads: int | None = None):
         if not isinstance(case, Case):
             case = load_case(case)
         self.case = case
         t_build = _time.perf_counter()
         prefer_threading_layer(planned_particle_count(case))
-        self.backend = get_backend(device or case.run.device)
+        self.backend = get_backend(device or case.run.device, threads)
         self.out_dir = Path(resume or out_dir or f"results/{case.case.name}")
         self.resuming = resume is not None
         self.dt = case.run.dt

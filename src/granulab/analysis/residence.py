@@ -17,7 +17,8 @@ entering and leaving"); crossing length ``l_alpha = |x_out - x_in|`` (004: "dete
 from the two particle locations of entering and leaving the spray zone").
 
 :func:`passes_from_trajectory` recomputes the table offline from sampled positions;
-:func:`pass_statistics` gives the table-4 numbers; :func:`accumulated_residence` is the
+:func:`pass_statistics` gives the table-4 numbers and :func:`batch_standard_errors` the
+statistical uncertainty of tau_alpha and alpha; :func:`accumulated_residence` is the
 passive-scalar view of 002 (each particle's accumulated time in the spray zone).
 """
 from __future__ import annotations
@@ -34,6 +35,7 @@ __all__ = [
     "PASS_TABLE_KEYS",
     "accumulated_residence",
     "accumulated_residence_histogram",
+    "batch_standard_errors",
     "crossing_lengths",
     "pass_statistics",
     "passes_from_trajectory",
@@ -265,6 +267,56 @@ def pass_statistics(table, duration: float, n_particles: int) -> dict:
         "weibull_b": float(wb),
         "weibull_ks": float(wks),
     }
+
+
+def batch_standard_errors(table, t_from: float, t_to: float, n_particles: int,
+                          batches: int = 10) -> dict:
+    """Standard errors of the mean residence time per pass and of the spray-zone fraction
+    over the window [t_from, t_to] [s] by batch means (Law & Kelton, *Simulation Modeling
+    and Analysis*, §9.5.3): the window is cut into ``batches`` equal blocks of Δ = (t_to -
+    t_from) / batches; each pass belongs to the block of its entry time t_in.  Per block b:
+    tau_b = the mean tau_alpha of its passes, alpha_b = (sum of its tau_alpha) /
+    (n_particles Δ) (Little's law per block, as ``spray_zone_fraction``).  The standard
+    error of a mean over the window is std(block means, ddof=1) / sqrt(B) (B the blocks
+    with passes, for tau); correlated passes (a particle re-entering, a slug of particles
+    crossing together) are then counted right as long as the blocks are longer than the
+    correlation time, which the lag-1 correlation of the block means checks (near 0:
+    independent blocks; > ~0.3: blocks too short, the error is underestimated).
+
+    Returns ``tau_alpha_se`` [s], ``alpha_se`` [-], ``batches`` (B used for tau),
+    ``batch_length`` [s], ``tau_alpha_batch_lag1`` and ``alpha_batch_lag1`` [-] (NaN with
+    fewer than 3 blocks); NaN standard errors with fewer than 2 blocks with passes."""
+    tab = _check_table(table)
+    t_from, t_to = float(t_from), float(t_to)
+    if not t_to > t_from:
+        raise AnalysisInputError(f"window [{t_from}, {t_to}] s is empty")
+    if int(batches) < 2:
+        raise AnalysisInputError(f"batches must be >= 2, got {batches}")
+    if int(n_particles) < 1:
+        raise AnalysisInputError(f"n_particles must be >= 1, got {n_particles}")
+    b_n = int(batches)
+    width = (t_to - t_from) / b_n
+    tau = residence_times(tab)
+    block = np.clip(np.floor((tab["t_in"] - t_from) / width).astype(np.int64), 0, b_n - 1)
+    count = np.bincount(block, minlength=b_n)
+    total = np.bincount(block, weights=tau, minlength=b_n)
+    alpha_b = total / (int(n_particles) * width)
+    has = count > 0
+    tau_b = total[has] / count[has]
+
+    def se(m: np.ndarray) -> float:
+        return float(m.std(ddof=1) / math.sqrt(m.size)) if m.size >= 2 else math.nan
+
+    def lag1(m: np.ndarray) -> float:
+        if m.size < 3:
+            return math.nan
+        d = m - m.mean()
+        den = float(np.dot(d, d))
+        return float(np.dot(d[1:], d[:-1]) / den) if den > 0.0 else math.nan
+
+    return {"tau_alpha_se": se(tau_b), "alpha_se": se(alpha_b), "batches": int(tau_b.size),
+            "batch_length": float(width), "tau_alpha_batch_lag1": lag1(tau_b),
+            "alpha_batch_lag1": lag1(alpha_b)}
 
 
 def accumulated_residence(times, zone_time) -> dict:

@@ -32,7 +32,8 @@ import numpy as np
 
 from ..io import ANALYSIS_FILE, RESULTS_FILE_NAME, atomic_write_text
 from .fits import gumbel_fit, number_density, weibull_pdf
-from .residence import PASS_TABLE_KEYS, crossing_lengths, pass_statistics, residence_times
+from .residence import (PASS_TABLE_KEYS, batch_standard_errors, crossing_lengths, pass_statistics,
+                        residence_times)
 
 
 
@@ -106,6 +107,7 @@ def spray_zone_statistics(passes: dict, series: dict, t0: float, t1: float,
     passes = window_passes(passes, t0, t1)
     if len(passes.get("pid", ())):
         out.update(pass_statistics(passes, duration, max(n_particles, 1)))
+        out.update(batch_standard_errors(passes, t0, t1, max(n_particles, 1)))
         tau, length = residence_times(passes), crossing_lengths(passes)
         c, q = number_density(tau, bins=bins)
         out["tau_distribution"] = {"centres": c, "q0": q}

@@ -38,7 +38,9 @@ def run_coupled_benchmark(case_path, steps: int = 2000, device: str = "auto",
     case.run.output_interval = 1e6
     case.run.checkpoint_interval = 1e6
     with tempfile.TemporaryDirectory(prefix="granulab-bench-") as wd:
-        sim = Simulation(case, out_dir=wd, device=device)
+        # the same thread count as above: without it the run's backend took the default
+        # (all cores), and until 2026-12-18 ``--threads`` was undone here
+        sim = Simulation(case, out_dir=wd, device=device, threads=threads)
         st, dt, cp, dem, be = sim.state, sim.dt, sim.coupler, sim.solver, sim.backend
         spray = sim.spray
         dem.initialize(st, dt)

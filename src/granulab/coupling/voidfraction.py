@@ -144,11 +144,27 @@ def particle_cell_weights_body(i, x, radius, lo, h, dims, model, offsets, span, 
                         cell[i, q] = (kx * dims[1] + ky) * dims[2] + min(bz + c, dims[2] - 1)
                         weight[i, q] = 0.0
                         q += 1
-            for s in range(29):
-                a = min(max(int(math.floor(fx + sx * offsets[s, 0])), 0), dims[0] - 1) - bx
-                b = min(max(int(math.floor(fy + sy * offsets[s, 1])), 0), dims[1] - 1) - by
-                c = min(max(int(math.floor(fz + sz * offsets[s, 2])), 0), dims[2] - 1) - bz
-                weight[i, (a * span[1] + b) * span[2] + c] += w29
+            if span[0] == 2 and span[1] == 2 and span[2] == 2:
+                # d in {0, 1} per axis: floor(v) - b = 1 exactly when v >= b + 1 (an
+                # integer, compared exactly) and b + 1 is inside the grid (clamping)
+                ux = bx + 1.0 if bx + 1 < dims[0] else math.inf
+                uy = by + 1.0 if by + 1 < dims[1] else math.inf
+                uz = bz + 1.0 if bz + 1 < dims[2] else math.inf
+                for s in range(29):
+                    q = 0
+                    if fx + sx * offsets[s, 0] >= ux:
+                        q += 4
+                    if fy + sy * offsets[s, 1] >= uy:
+                        q += 2
+                    if fz + sz * offsets[s, 2] >= uz:
+                        q += 1
+                    weight[i, q] += w29
+            else:
+                for s in range(29):
+                    a = min(max(int(math.floor(fx + sx * offsets[s, 0])), 0), dims[0] - 1) - bx
+                    b = min(max(int(math.floor(fy + sy * offsets[s, 1])), 0), dims[1] - 1) - by
+                    c = min(max(int(math.floor(fz + sz * offsets[s, 2])), 0), dims[2] - 1) - bz
+                    weight[i, (a * span[1] + b) * span[2] + c] += w29
     else:
         # trilinear weights to the 8 surrounding cell centres (clamped at the borders)
         fx = (px - lo[0]) / h[0] - 0.5
