@@ -86,3 +86,62 @@ def test_contact_probe_gives_hertz_forces_by_partner_type_and_partner_counts():
     assert pp["mean_tangential_force"] == 0.0
     assert s["mean_partners"] == pytest.approx(1.5)
     assert s["partners_distribution"][1] == pytest.approx(0.5) and s["partners_distribution"][2] == pytest.approx(0.5)
+
+
+def test_compartment_probe_matches_particles_by_id_in_any_row_order():
+    # Two samples of 6 particles in two slab compartments: between them particles move,
+    # collide, one leaves and one enters, and the rows are re-sorted.  The probe must
+    # match the rows by id: the transfers, collisions and impact bins equal those of the
+    # same samples given in id order (counts: equal to the bit), the sums of speeds to
+    # round-off.
+    from types import SimpleNamespace
+
+    from granulab.analysis.probes import CompartmentProbe
+    from granulab.backend import get_backend
+    from granulab.geometry.regions import BoxRegion
+
+    be = get_backend("cpu")
+    comps = [("bottom", BoxRegion([-1, -1, 0.0], [1, 1, 0.5])), ("top", BoxRegion([-1, -1, 0.5], [1, 1, 1.0]))]
+    rng = np.random.default_rng(3)
+
+    def state(pid, z, counts):
+        n = len(pid)
+        coll = np.zeros((n, 17))
+        coll[:, CT_COUNT] = counts
+        coll[:, CT_HIST + 3] = counts
+        x = np.zeros((n, 3))
+        x[:, 2] = z
+        return SimpleNamespace(pid=np.asarray(pid, np.int64), x=x, v=rng.normal(size=(n, 3)),
+                               w=rng.normal(size=(n, 3)), coll=coll)
+
+    s1 = state([0, 1, 2, 3, 4, 5], [0.1, 0.2, 0.7, 0.8, 0.3, 0.9], [0, 1, 2, 3, 4, 5])
+    # particle 4 left, 6 entered; 0: bottom -> top, 3: top -> bottom; 1 and 5 collided twice
+    pid2 = np.array([5, 0, 6, 3, 1, 2])
+    z2 = {0: 0.6, 1: 0.2, 2: 0.7, 3: 0.4, 5: 0.95, 6: 0.1}
+    c2 = {0: 0, 1: 3, 2: 2, 3: 3, 5: 7, 6: 0}
+    s2 = state(pid2, [z2[p] for p in pid2], [c2[p] for p in pid2])
+    by_id = np.argsort(pid2)
+    s2_sorted = SimpleNamespace(pid=s2.pid[by_id], x=s2.x[by_id], v=s2.v[by_id], w=s2.w[by_id],
+                                coll=s2.coll[by_id])
+    a, b = (CompartmentProbe(comps, every=1, dt=1e-3) for _ in range(2))
+    for probe, second in ((a, s2), (b, s2_sorted)):
+        probe.sample(s1, be)
+        probe.sample(second, be)
+    np.testing.assert_array_equal(a.transfers, b.transfers)
+    assert a.transfers[0, 1] == 1 and a.transfers[1, 0] == 1 and a.transfers.sum() == 2
+    np.testing.assert_array_equal(a.collisions, b.collisions)
+    assert a.collisions.sum() == pytest.approx(0.5 * (2 + 2))  # 1 and 5 twice each, halved
+    np.testing.assert_array_equal(a.impact_hist, b.impact_hist)
+    np.testing.assert_allclose(a.speed_sum, b.speed_sum, rtol=1e-14)
+    # a third sample in s2's rows: probe a (last rows s2's) matches them directly, probe b
+    # (last rows s2's in id order) by id; particle 2 top -> bottom, 6 collided once
+    z3 = {**z2, 2: 0.3}
+    c3 = {**c2, 6: 1}
+    s3 = state(pid2, [z3[p] for p in pid2], [c3[p] for p in pid2])
+    a.sample(s3, be)
+    b.sample(s3, be)
+    np.testing.assert_array_equal(a.transfers, b.transfers)
+    assert a.transfers[1, 0] == 2 and a.transfers.sum() == 3
+    np.testing.assert_array_equal(a.collisions, b.collisions)
+    assert a.collisions.sum() == pytest.approx(2.5)
+    np.testing.assert_array_equal(a.impact_hist, b.impact_hist)

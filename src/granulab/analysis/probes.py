@@ -108,7 +108,8 @@ class CompartmentProbe:
         self.omega_sum = np.zeros(K + 1)
         self.impact_hist = np.zeros((K + 1, COLL_BINS))
         self.samples = 0
-        self._prev: dict[str, np.ndarray] | None = None  # pid-sorted: pid, comp, coll
+        # pid, comp, coll of the last sample in its row order (older checkpoints: by pid)
+        self._prev: dict[str, np.ndarray] | None = None
 
     def __bool__(self) -> bool:
         return bool(self.names)
@@ -125,34 +126,45 @@ class CompartmentProbe:
         return comp
 
     def sample(self, state, backend) -> None:
-        """One sample of the current state (host copies of x, v, coll, pid)."""
+        """One sample of the current state (host copies of x, v, coll, pid).
+
+        The sums run in the state's row order.  The previous sample's membership and
+        counters are matched to this one's rows by particle id: directly when the rows
+        hold the same ids in the same order (between two re-sorts of the state), else
+        through a sort by id.  The matched quantities are counts (transfers, collision
+        and impact-bin increments, integers in float64), so either way gives the same
+        sums to the last bit."""
         to_host = backend.to_host
-        pid = to_host(state.pid)
+        pid = np.array(to_host(state.pid))
         if len(pid) == 0:
             return
         xp = backend.xp
         # to the host: positions (the regions are host-side), speeds and the counters used
         x = to_host(state.x)
         speed = to_host(xp.sqrt(xp.sum(state.v * state.v, axis=1)))
-        coll = to_host(state.coll[:, :CT_HIST + COLL_BINS])
+        coll = np.array(to_host(state.coll[:, :CT_HIST + COLL_BINS]))
         comp = self.assign(x)
-        order = np.argsort(pid, kind="stable")
-        pid, comp, coll, speed = pid[order], comp[order], coll[order], speed[order]
         K1 = len(self.names) + 1
         self.particle_time += np.bincount(comp, minlength=K1) * self.interval
         self.speed_sum += np.bincount(comp, weights=speed, minlength=K1)
         if hasattr(state, "w"):
-            omega = to_host(xp.sqrt(xp.sum(state.w * state.w, axis=1)))[order]
+            omega = to_host(xp.sqrt(xp.sum(state.w * state.w, axis=1)))
             self.omega_sum += np.bincount(comp, weights=omega, minlength=K1)
         prev = self._prev
         if prev is not None:
-            pos = np.searchsorted(prev["pid"], pid)
-            pos = np.minimum(pos, len(prev["pid"]) - 1)
-            seen = prev["pid"][pos] == pid
-            a, b = prev["comp"][pos[seen]], comp[seen]
+            if np.array_equal(prev["pid"], pid):
+                seen = slice(None)
+                a, b, dcoll = prev["comp"], comp, coll - prev["coll"]
+            else:
+                order = np.argsort(prev["pid"], kind="stable")
+                p_pid = prev["pid"][order]
+                pos = np.minimum(np.searchsorted(p_pid, pid), len(p_pid) - 1)
+                seen = p_pid[pos] == pid
+                at = order[pos[seen]]
+                a, b, dcoll = prev["comp"][at], comp[seen], coll[seen] - prev["coll"][at]
             moved = a != b
             np.add.at(self.transfers, (a[moved], b[moved]), 1)
-            dcoll = np.maximum(coll[seen] - prev["coll"][pos[seen]], 0.0)
+            np.maximum(dcoll, 0.0, out=dcoll)
             self.collisions += 0.5 * np.bincount(b, weights=dcoll[:, CT_COUNT], minlength=K1)
             for q in range(COLL_BINS):
                 self.impact_hist[:, q] += 0.5 * np.bincount(b, weights=dcoll[:, CT_HIST + q],
