@@ -260,11 +260,11 @@ class ContactProbe:
             return
         xp, h = backend.xp, backend.to_host
         coll = state.coll
-        self.sums[0] += h(xp.sum(coll[:, CT_NOW:CT_NOW + 3].astype(np.float64), axis=0))
+        self.sums[0] += h(xp.sum(coll[:, CT_NOW:CT_NOW + 3], axis=0, dtype=np.float64))
         nw = len(self.wall_type)
         per_particle = xp.zeros(state.n, dtype=np.int64)
-        impacts = {"pp": tuple(float(a) for a in h(xp.sum(coll[:, CT_COUNT:CT_SPEED + 1]
-                                                           .astype(np.float64), axis=0)))}
+        impacts = {"pp": tuple(float(a) for a in h(xp.sum(coll[:, CT_COUNT:CT_SPEED + 1], axis=0,
+                                                           dtype=np.float64)))}
         wet = {}
         if self.bridges and hasattr(state, "wet_tally"):
             f, u = h(xp.sum(state.wet_tally[:, [WET_FORM_PP, WET_UIM_PP]], axis=0))
@@ -276,11 +276,15 @@ class ContactProbe:
             for t, name in ((1, "wall"), (2, "rotor")):
                 sel = np.nonzero(self.wall_type == t)[0]
                 if sel.size:
-                    sub = tally[:, sel].astype(np.float64)
-                    n_on = float(xp.count_nonzero(engaged[:, sel]))
-                    fn = float(h(xp.sum(xp.abs(sub[:, :, WT_FORCE]))))
-                    ft, cnt, vsum, nb, ub = h(xp.sum(sub[:, :, [WT_TFORCE, WT_IMPACTS, WT_IMPACT_SPEED,
-                                                               WT_BRIDGES, WT_BRIDGE_UIM]], axis=(0, 1)))
+                    # the float32 tallies summed in float64, without a float64 copy (all
+                    # walls of one type, the usual case: no copy at all)
+                    whole = sel.size == nw
+                    sub = tally if whole else tally[:, sel]
+                    n_on = float(xp.count_nonzero(engaged if whole else engaged[:, sel]))
+                    fn = float(h(xp.sum(xp.abs(sub[:, :, WT_FORCE]), dtype=np.float64)))
+                    col = h(xp.sum(sub, axis=(0, 1), dtype=np.float64))
+                    ft, cnt, vsum, nb, ub = (col[c] for c in (WT_TFORCE, WT_IMPACTS, WT_IMPACT_SPEED,
+                                                              WT_BRIDGES, WT_BRIDGE_UIM))
                     self.sums[t] += [n_on, fn, ft]
                     impacts[name] = (float(cnt), float(vsum))
                     if self.bridges:
