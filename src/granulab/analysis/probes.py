@@ -153,7 +153,6 @@ class CompartmentProbe:
         prev = self._prev
         if prev is not None:
             if np.array_equal(prev["pid"], pid):
-                seen = slice(None)
                 a, b, dcoll = prev["comp"], comp, coll - prev["coll"]
             else:
                 order = np.argsort(prev["pid"], kind="stable")

@@ -66,15 +66,18 @@ def divided_sample_offsets() -> np.ndarray:
     return np.concatenate([np.zeros((1, 3)), rm1 * d, rm2 * d])
 
 
+#: radius of the outer shell's sample points per unit radius, (1/2 + 15/58)^(1/3)
+DIVIDED_RHO = float(np.linalg.norm(divided_sample_offsets()[-1]))
+
+
 def divided_span(r_max: float, h) -> np.ndarray:
     """(3,) int64: cells along each axis that the ``divided`` sample points of a particle
     of radius at most ``r_max`` [m] can fall into on cells of spacing ``h`` (3,) [m].  The
     points lie within rho r of the centre (rho = (1/2 + 15/58)^(1/3) = 0.912, the outer
     shell's), so along axis a they span 2 rho r and meet at most floor(2 rho r / h_a) + 2
     cells (the factor 1 + 1e-9 covers the rounding of the floors)."""
-    rho = float(np.linalg.norm(divided_sample_offsets()[-1]))
     h = np.asarray(h, dtype=np.float64)
-    return (np.floor(2.0 * rho * r_max / h * (1.0 + 1e-9)) + 2).astype(np.int64)
+    return (np.floor(2.0 * DIVIDED_RHO * r_max / h * (1.0 + 1e-9)) + 2).astype(np.int64)
 
 
 def divided_pieces(r_max: float, h) -> int:
